@@ -62,7 +62,7 @@ pub use analysis::{
     block_margin, check_equilibrium,
 };
 pub use contact::{Contact, Support, contacts};
-pub use robust::{PrefixRobustness, RobustOptions, Robustness, check_robust, jittered};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};
 pub use model::{FrictionModel, SolveStatus};
+pub use robust::{PrefixRobustness, RobustOptions, Robustness, check_robust, jittered};
 pub use weakspots::{margin_color, weak_spot_colors, weak_spot_frame};

@@ -405,7 +405,10 @@ fn markdown(
             }
             let reasons: Vec<String> = [
                 ("Table II", c.mean_table_ii.as_ref()),
-                ("Table III as designed", c.mean_table_iii_as_designed.as_ref()),
+                (
+                    "Table III as designed",
+                    c.mean_table_iii_as_designed.as_ref(),
+                ),
                 ("Table III redesigned", c.mean_table_iii_redesigned.as_ref()),
             ]
             .into_iter()
@@ -418,7 +421,11 @@ fn markdown(
                     .collect();
                 Some(format!(
                     "| {name} | {} | {} |",
-                    if why.is_empty() { "-".into() } else { why.join(", ") },
+                    if why.is_empty() {
+                        "-".into()
+                    } else {
+                        why.join(", ")
+                    },
                     m.trials_with_structure_contact
                 ))
             })

@@ -9,8 +9,8 @@
 //! design and its overlay picture.
 
 use blox_core::{BlockSet, match_inventory};
-use blox_offline::{FitOptions, Library, design_candidate};
 use blox_equilibrium::{RobustOptions, check_robust};
+use blox_offline::{FitOptions, Library, design_candidate};
 use blox_sim::{PhysicsParams, check_prefixes};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -82,7 +82,9 @@ fn main() {
     let mut removed = 0;
     let mut robust_count = 0;
     let mut margins: Vec<f64> = Vec::new();
-    println!("| object | silhouette | IoU | blocks | stable | inventory | least margin | robust | s |");
+    println!(
+        "| object | silhouette | IoU | blocks | stable | inventory | least margin | robust | s |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|");
     for n in &names {
         let r = match lib.resolve(n) {

@@ -61,7 +61,11 @@ pub fn validate(regions: &[ColorRegion]) -> Vec<String> {
         }
         for (field, range) in [("z", r.z), ("x", r.x)] {
             if let Some([a, b]) = range
-                && !(a.is_finite() && b.is_finite() && (0.0..=1.0).contains(&a) && a <= b && b <= 1.0)
+                && !(a.is_finite()
+                    && b.is_finite()
+                    && (0.0..=1.0).contains(&a)
+                    && a <= b
+                    && b <= 1.0)
             {
                 out.push(format!(
                     "colors[{i}].{field}: [{a}, {b}] is not a range of fractions (allowed: [lo, hi] with 0 <= lo <= hi <= 1)"
@@ -113,6 +117,8 @@ mod tests {
         assert!(p[0].starts_with("colors[0].color") && p[0].contains("#RRGGBB"));
         assert!(p[1].starts_with("colors[1].z"));
         // Unknown fields are refused when read.
-        assert!(serde_json::from_str::<ColorRegion>(r##"{"color": "#000000", "y": [0, 1]}"##).is_err());
+        assert!(
+            serde_json::from_str::<ColorRegion>(r##"{"color": "#000000", "y": [0, 1]}"##).is_err()
+        );
     }
 }

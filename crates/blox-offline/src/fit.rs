@@ -822,9 +822,9 @@ fn mirror_share(placed: &[Placed], area: f64) -> f64 {
 /// it on the other block.
 fn gaps_ok(placed: &[Placed], min_gap: f64) -> bool {
     placed.iter().enumerate().all(|(i, a)| {
-        placed[..i].iter().all(|b| {
-            a.z0 >= b.top - 0.5 || (a.l - b.r).max(b.l - a.r) >= min_gap - 1e-9
-        })
+        placed[..i]
+            .iter()
+            .all(|b| a.z0 >= b.top - 0.5 || (a.l - b.r).max(b.l - a.r) >= min_gap - 1e-9)
     })
 }
 
@@ -1123,12 +1123,16 @@ mod tests {
     fn a_wall_is_fitted_exactly() {
         // 100 x 50 mm: two beams stacked, or two plates... IoU 1 is reachable.
         let s = square_sil(100, 50);
-        let f = fit(
-            &s,
-            &BlockSet::printed(),
-            &FitOptions::default(),
-        )
-        .unwrap();
-        assert!(f.iou > 0.97, "{} {:?} {:?}", f.iou, f.pieces, f.pieces.iter().map(|p| (f.kinds[p.kind as usize].w, f.kinds[p.kind as usize].h)).collect::<Vec<_>>());
+        let f = fit(&s, &BlockSet::printed(), &FitOptions::default()).unwrap();
+        assert!(
+            f.iou > 0.97,
+            "{} {:?} {:?}",
+            f.iou,
+            f.pieces,
+            f.pieces
+                .iter()
+                .map(|p| (f.kinds[p.kind as usize].w, f.kinds[p.kind as usize].h))
+                .collect::<Vec<_>>()
+        );
     }
 }

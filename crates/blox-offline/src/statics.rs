@@ -80,7 +80,9 @@ pub fn stands(placed: &[Placed], sup: &[u16], screen: Screen, loads: &mut Loads)
         loads.w.push(b.mass);
         loads.mx.push(b.mass * (b.l + b.r) / 2.0);
         loads.mz.push(b.mass * (b.z0 + b.top) / 2.0);
-        loads.members.push(if n <= 64 { 1u64 << i } else { u64::MAX });
+        loads
+            .members
+            .push(if n <= 64 { 1u64 << i } else { u64::MAX });
     }
     for i in (0..n).rev() {
         let b = placed[i];
@@ -253,12 +255,18 @@ mod tests {
         assert!(!tips(&post, 0.26));
         // Two such posts stacked: the top one pushed at 150 mm against both
         // weights: 2 * 12.5 / 150 = 0.167.
-        let two = [(-12.5, 12.5, 0.0, 100.0, &[][..]), (-12.5, 12.5, 100.0, 200.0, &[0][..])];
+        let two = [
+            (-12.5, 12.5, 0.0, 100.0, &[][..]),
+            (-12.5, 12.5, 100.0, 200.0, &[0][..]),
+        ];
         assert!(tips(&two, 0.16));
         assert!(!tips(&two, 0.17));
         // A cube 10 mm from its support's edge: 10 / 12.5 = 0.8 along x (but the
         // y half-depth allows only 12.5 / 12.5 = 1.0, so x decides).
-        let edge = [(-50.0, 50.0, 0.0, 25.0, &[][..]), (27.5, 52.5, 25.0, 50.0, &[0][..])];
+        let edge = [
+            (-50.0, 50.0, 0.0, 25.0, &[][..]),
+            (27.5, 52.5, 25.0, 50.0, &[0][..]),
+        ];
         assert!(tips(&edge, 0.75));
         assert!(!tips(&edge, 0.85));
     }

@@ -3,12 +3,12 @@
 //! the front-view projection against the renderer; the acceptance sample.
 
 use blox_core::{BlockSet, Design, match_inventory};
+use blox_equilibrium::{RobustOptions, check_robust};
 use blox_offline::fit::iou_of_rects;
 use blox_offline::font::text_silhouette;
 use blox_offline::images::front_rect;
 use blox_offline::{FitOptions, Library, OfflineDesign, design_candidate};
 use blox_render::{OrthoOptions, Style, View, render_ortho, scene_from_blocks};
-use blox_equilibrium::{RobustOptions, check_robust};
 use blox_sim::{PhysicsParams, check_prefixes};
 use std::time::Instant;
 
@@ -80,10 +80,21 @@ fn assert_robot_friendly(name: &str, d: &Design) {
             let (bl, br, bz0, bz1) = span(b);
             if az1.min(bz1) - az0.max(bz0) > 0.5 {
                 let gap = (al - br).max(bl - ar);
-                assert!(gap >= 6.0 - 1e-6, "{name}: {} and {} are {gap:.1} mm apart", a.name, b.name);
+                assert!(
+                    gap >= 6.0 - 1e-6,
+                    "{name}: {} and {} are {gap:.1} mm apart",
+                    a.name,
+                    b.name
+                );
             }
             let x = a.position.x;
-            let dx = if x < bl { bl - x } else if x > br { x - br } else { 0.0 };
+            let dx = if x < bl {
+                bl - x
+            } else if x > br {
+                x - br
+            } else {
+                0.0
+            };
             assert!(
                 bz1 <= az1 + 58.0 + 1e-6 || dx >= 42.0 - 1e-6,
                 "{name}: the gripper putting down {} would hit {}",

@@ -3,8 +3,8 @@
 //! cargo run --release -p blox-twin --example twin -- DESIGN.json [TRIALS] [SEED] [--singulated] [--no-redesign] [--json]
 
 use blox_core::{BlockSet, Design};
-use blox_twin::{TwinParams, evaluate_design};
 use blox_robot::workcell::Workcell;
+use blox_twin::{TwinParams, evaluate_design};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -21,9 +21,17 @@ fn main() {
     };
     let redesign = !flags.iter().any(|f| *f == "--no-redesign");
     let t = std::time::Instant::now();
-    let r = evaluate_design(&d, &set, &Workcell::default(), &params, redesign, trials, seed)
-        .unwrap()
-        .report;
+    let r = evaluate_design(
+        &d,
+        &set,
+        &Workcell::default(),
+        &params,
+        redesign,
+        trials,
+        seed,
+    )
+    .unwrap()
+    .report;
     if flags.iter().any(|f| *f == "--json") {
         println!("{}", serde_json::to_string_pretty(&r).unwrap());
     }

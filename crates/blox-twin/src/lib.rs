@@ -19,12 +19,14 @@ pub mod trial;
 pub mod vision;
 pub mod world;
 
-pub use evaluate::{Evaluation, PrepareError, Prepared, RedesignNote, evaluate_design, prepare_design};
+pub use evaluate::{
+    Evaluation, PrepareError, Prepared, RedesignNote, evaluate_design, prepare_design,
+};
 
 use blox_core::{Assignment, BlockSet, Design};
 use blox_perception::PerceptionParams;
-use blox_robot::workcell::Workcell;
 use blox_perception::synth::NoiseModel;
+use blox_robot::workcell::Workcell;
 use blox_sim::PhysicsParams;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -296,13 +298,13 @@ pub fn run_trials(
             per_trial.iter().filter(|t| t.completed).count(),
             trials.max(1) as f64,
         ),
-        failure_reasons: per_trial
-            .iter()
-            .filter_map(|t| t.failure_reason)
-            .fold(BTreeMap::new(), |mut m, r| {
+        failure_reasons: per_trial.iter().filter_map(|t| t.failure_reason).fold(
+            BTreeMap::new(),
+            |mut m, r| {
                 *m.entry(r).or_insert(0) += 1;
                 m
-            }),
+            },
+        ),
         trials_with_structure_contact: per_trial
             .iter()
             .filter(|t| t.robot_contacts.iter().any(|c| c.in_structure))

@@ -27,6 +27,8 @@
 use super::vision::Vision;
 use super::world::TwinWorld;
 use super::{BlockOutcome, FailureReason, Intervention, RobotContact, TrialReport, TwinParams};
+use blox_core::{Assignment, Axis, BlockSet, Design, Shape};
+use blox_perception::Detection;
 use blox_robot::check::{PlanFailure, plan_checked};
 use blox_robot::footprint::Outline;
 use blox_robot::kinematics::{Joints, Ur, from_deg};
@@ -38,8 +40,6 @@ use blox_robot::planner::{
 };
 use blox_robot::scene::{Scene, axis_index, default_axes, frame_from_axes, type_extents};
 use blox_robot::workcell::Workcell;
-use blox_core::{Assignment, Axis, BlockSet, Design, Shape};
-use blox_perception::Detection;
 use blox_sim::PhysicsParams;
 use glam::{DMat3, DQuat, DVec3};
 use rand::{Rng, SeedableRng};
@@ -84,7 +84,9 @@ pub fn pose_error(shape: Shape, ext: DVec3, actual: &Pose, target: &Pose) -> (f6
             if s.determinant() < 0.0 {
                 continue;
             }
-            best = best.min(blox_robot::math::rotation_angle(&(actual.rot.transpose() * s)));
+            best = best.min(blox_robot::math::rotation_angle(
+                &(actual.rot.transpose() * s),
+            ));
         }
     }
     (d, best)
@@ -396,7 +398,8 @@ impl<'a> Trial<'a> {
                     .unwrap_or(self.q)
             });
             self.q = q;
-            self.world.move_robot(self.w, &q, Some(&with_error(&tcp, err)));
+            self.world
+                .move_robot(self.w, &q, Some(&with_error(&tcp, err)));
             self.step_world();
         }
     }
@@ -1012,9 +1015,10 @@ impl Trial<'_> {
     /// what the end state shows.
     fn why_incomplete(&self) -> (FailureReason, String) {
         let r = &self.report;
-        let hit = r.robot_contacts.iter().find(|c| {
-            c.in_structure && (c.pushed_mm >= PUSH_MM || !r.blocks[c.block].end_correct)
-        });
+        let hit = r
+            .robot_contacts
+            .iter()
+            .find(|c| c.in_structure && (c.pushed_mm >= PUSH_MM || !r.blocks[c.block].end_correct));
         let then = |what: String| match &self.stop {
             Some((_, s)) => format!("{what}; then {s}"),
             None => what,
@@ -1073,7 +1077,10 @@ mod tests {
         let (d, r) = pose_error(Shape::Cuboid, ext, &flipped, &a);
         assert!((d - 1.0).abs() < 1e-9 && r < 1e-9);
         // The two 25 mm axes are interchangeable: a quarter turn about x is the same.
-        let q = Pose::new(blox_robot::math::rot_x(std::f64::consts::FRAC_PI_2), DVec3::ZERO);
+        let q = Pose::new(
+            blox_robot::math::rot_x(std::f64::consts::FRAC_PI_2),
+            DVec3::ZERO,
+        );
         assert!(pose_error(Shape::Cuboid, ext, &q, &a).1 < 1e-9);
         // A quarter turn about z is not.
         let z = Pose::new(rot_z(std::f64::consts::FRAC_PI_2), DVec3::ZERO);

@@ -8,13 +8,13 @@
 //! growing with distance squared, dropouts at depth edges and at random, colour
 //! noise.
 
-use blox_robot::math::MM_PER_M;
 use crate::world::TwinWorld;
-use blox_robot::workcell::Workcell;
 use blox_core::{BlockSet, Shape};
 use blox_perception::synth::{NoiseModel, add_noise};
 use blox_perception::{CameraModel, PerceptionParams, PerceptionReport, RgbdFrame, Tray, perceive};
 use blox_render::{Ground, Primitive, Scene, Shading, render_pinhole_shaded};
+use blox_robot::math::MM_PER_M;
+use blox_robot::workcell::Workcell;
 use glam::{DQuat, DVec3};
 use rand_chacha::ChaCha8Rng;
 

@@ -78,7 +78,11 @@ fn block_groups(robot_passes: bool) -> InteractionGroups {
 }
 
 fn fixture_groups() -> InteractionGroups {
-    InteractionGroups::new(FIXTURES, Group::ALL.difference(ROBOT), InteractionTestMode::And)
+    InteractionGroups::new(
+        FIXTURES,
+        Group::ALL.difference(ROBOT),
+        InteractionTestMode::And,
+    )
 }
 
 /// One moving part of the robot as a kinematic collider.
@@ -732,7 +736,8 @@ fn add_robot(world: &mut PhysicsWorld, tool: RigidBodyHandle, w: &Workcell) -> V
                 let rel = tcp.inverse() * solid.pose;
                 let rel = Pose::new(rel.rot * rot_x(std::f64::consts::FRAC_PI_2), rel.pos);
                 (
-                    ColliderBuilder::cylinder(half_height as f32, radius as f32).position(to_rp(&rel)),
+                    ColliderBuilder::cylinder(half_height as f32, radius as f32)
+                        .position(to_rp(&rel)),
                     None,
                 )
             }
@@ -909,7 +914,10 @@ mod robot_tests {
         // The cup still sits on it: the robot passes through it until it is clear.
         assert!(t.touches.is_empty(), "{:?}", t.touches);
         for k in 1..=48 {
-            t.move_tool(&Pose::new(tool_down(0.0), top + DVec3::Z * 0.0005 * k as f64));
+            t.move_tool(&Pose::new(
+                tool_down(0.0),
+                top + DVec3::Z * 0.0005 * k as f64,
+            ));
             t.step();
         }
         assert!(!t.blocks[i].robot_passes);

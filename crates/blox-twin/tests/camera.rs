@@ -50,7 +50,12 @@ fn detect(w: &Workcell) -> Vec<Option<f64>> {
     let vision = Vision::new(w, NoiseModel::default(), PerceptionParams::default());
     // The tray's corners are in the picture.
     let (lo, hi) = w.tray_bounds(0.0);
-    for (x, y) in [(lo[0], lo[1]), (lo[0], hi[1]), (hi[0], lo[1]), (hi[0], hi[1])] {
+    for (x, y) in [
+        (lo[0], lo[1]),
+        (lo[0], hi[1]),
+        (hi[0], lo[1]),
+        (hi[0], hi[1]),
+    ] {
         let p = DVec3::new(x, y, w.tray_floor_z()) * MM_PER_M;
         let px = vision.camera.project(p).expect("in front of the camera");
         assert!(
@@ -89,7 +94,9 @@ fn the_camera_is_where_the_wrist_holds_it() {
     let mut tilted = w.clone();
     tilted.camera.flange_to_camera.rpy_deg = [10.0, 0.0, 0.0];
     let t = Vision::new(&tilted, NoiseModel::default(), PerceptionParams::default());
-    let angle = (t.camera.rotation * DVec3::Z).angle_between(view).to_degrees();
+    let angle = (t.camera.rotation * DVec3::Z)
+        .angle_between(view)
+        .to_degrees();
     assert!((angle - 10.0).abs() < 1e-6, "{angle}");
 }
 

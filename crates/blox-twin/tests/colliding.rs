@@ -58,7 +58,11 @@ fn without_the_checks_the_gripper_body_pushes_the_tower() {
         println!(
             "trial {}: {} {:?}",
             t.trial,
-            if t.completed { "complete" } else { "incomplete" },
+            if t.completed {
+                "complete"
+            } else {
+                "incomplete"
+            },
             t.failure
         );
         for c in &t.robot_contacts {

@@ -3,8 +3,8 @@
 //! acceptance runs (Table II / III designs, 10 trials each) are `#[ignore]`d.
 
 use blox_core::{BlockSet, Design, match_inventory};
-use blox_twin::{SimReport, TwinParams, run_trials};
 use blox_robot::workcell::Workcell;
+use blox_twin::{SimReport, TwinParams, run_trials};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {

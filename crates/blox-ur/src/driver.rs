@@ -17,8 +17,8 @@
 //! itself. The report says what happened, the last step, and the last robot state.
 
 use crate::dashboard::{self, Dashboard};
-use blox_robot::plan::{Plan, Step};
 use crate::rtde::{self, Incoming, RobotState, RtdeClient, RtdeError, Value};
+use blox_robot::plan::{Plan, Step};
 use blox_robot::script_check::validate_script;
 use blox_robot::urscript::{self, STATUS_CAPTURE, STATUS_DONE, STATUS_RUNNING};
 use serde::Serialize;

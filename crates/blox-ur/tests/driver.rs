@@ -2,14 +2,14 @@
 //! real protocols end to end, and the ways a run can end.
 
 use blox_core::{BlockSet, Design, match_inventory};
-use blox_ur::driver::{DriverConfig, Endpoints, Mode, NoHooks, Outcome, RunHooks, run_plan};
-use blox_ur::loopback::{Fault, Loopback, LoopbackConfig};
 use blox_robot::plan::{Plan, StepKind};
 use blox_robot::planner::{PlanOptions, plan_assembly};
-use blox_ur::rtde::RobotState;
 use blox_robot::scene::Scene;
 use blox_robot::script_check::validate_script;
 use blox_robot::workcell::Workcell;
+use blox_ur::driver::{DriverConfig, Endpoints, Mode, NoHooks, Outcome, RunHooks, run_plan};
+use blox_ur::loopback::{Fault, Loopback, LoopbackConfig};
+use blox_ur::rtde::RobotState;
 use std::path::PathBuf;
 use std::time::Duration;
 

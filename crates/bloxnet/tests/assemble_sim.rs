@@ -42,11 +42,17 @@ fn sim_json_has_failure_reasons_and_is_reproducible() {
         .count() as u64;
     assert!(failed > 0, "this design falls when built as designed: {va}");
     // Every failed trial is counted under one reason, and says why.
-    assert_eq!(reasons.values().map(|n| n.as_u64().unwrap()).sum::<u64>(), failed);
+    assert_eq!(
+        reasons.values().map(|n| n.as_u64().unwrap()).sum::<u64>(),
+        failed
+    );
     for t in va["per_trial"].as_array().unwrap() {
         assert!(t["robot_contacts"].is_array());
         if t["completed"] == false {
-            assert!(t["failure"].is_string() && t["failure_reason"].is_string(), "{t}");
+            assert!(
+                t["failure"].is_string() && t["failure_reason"].is_string(),
+                "{t}"
+            );
         }
     }
     let b = run(&args);

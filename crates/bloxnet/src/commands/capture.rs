@@ -10,8 +10,8 @@
 //! folder as its last argument, also exported as `BLOXNET_CAPTURE_DIR`. It must
 //! write `rgb.png`, `depth.png` and `camera.json` there and exit 0 in time.
 
-use crate::commands::plan::Planner;
 use crate::commands::perceive::read_frame_files;
+use crate::commands::plan::Planner;
 use crate::error::CliError;
 use blox_core::BlockSet;
 use blox_perception::{PerceptionParams, PerceptionReport, Tray, perceive};
@@ -556,7 +556,11 @@ impl RunHooks for CameraHooks<'_, '_> {
             return None;
         }
         record.check = Some("matches the plan".into());
-        let plan = match self.planner.plan(&captured.scene, Some(state.actual_q), false).map(|(p, _)| p) {
+        let plan = match self
+            .planner
+            .plan(&captured.scene, Some(state.actual_q), false)
+            .map(|(p, _)| p)
+        {
             Ok(p) => p,
             Err(e) => {
                 self.stop = Some(format!(

@@ -1,12 +1,13 @@
 //! `bloxnet check`: drop a design and check every prefix for stability, with the
 //! paper's dynamic simulation (default), the static-equilibrium analysis of
-//! blox-equilibrium (margins, weak directions), or both; optionally a weak-spot map.
+//! blox-equilibrium (margins, weak directions), or both; optionally the robustness
+//! verdict (a margin of at least 0.2 and jittered copies standing) and a weak-spot map.
 
 use crate::error::CliError;
 use crate::load;
 use blox_equilibrium::{
-    EquilibriumOptions, EquilibriumReport, LimitMode, MarginScope, Verdict, check_equilibrium,
-    margin_feedback, weak_spot_frame,
+    EquilibriumOptions, EquilibriumReport, LimitMode, MarginScope, RobustOptions, Robustness,
+    Verdict, check_equilibrium, check_robust, margin_feedback, weak_spot_frame,
 };
 use blox_sim::{PhysicsParams, StabilityReport, check_prefixes};
 use serde_json::json;
@@ -54,10 +55,62 @@ pub struct CheckArgs {
     /// Computes the equilibrium analysis whatever --method says.
     #[arg(long, value_name = "OUT.png")]
     pub weak_spots: Option<PathBuf>,
+    /// Also the robustness verdict, per prefix: robust when its least static margin
+    /// is at least --min-margin and it stands in the dynamic check in every one of
+    /// --copies copies with each block shifted by --jitter-mm (random direction) and
+    /// turned by up to --jitter-deg. Exit code 1 when a prefix is not robust. The
+    /// JSON gets a "robustness" section.
+    #[arg(long)]
+    pub robust: bool,
+    #[arg(long, default_value_t = 0.2, requires = "robust")]
+    pub min_margin: f64,
+    #[arg(long, default_value_t = 1.0, requires = "robust")]
+    pub jitter_mm: f64,
+    #[arg(long, default_value_t = 1.0, requires = "robust")]
+    pub jitter_deg: f64,
+    #[arg(long, default_value_t = 4, requires = "robust")]
+    pub copies: u32,
+    /// Seed of the jittered copies.
+    #[arg(long, default_value_t = 0, requires = "robust")]
+    pub seed: u64,
+}
+
+impl CheckArgs {
+    /// The robustness test asked for, or why the numbers are not allowed.
+    fn robust_options(&self) -> Result<Option<RobustOptions>, CliError> {
+        if !self.robust {
+            return Ok(None);
+        }
+        for (name, v, hi) in [
+            ("--min-margin", self.min_margin, 1.0),
+            ("--jitter-mm", self.jitter_mm, 50.0),
+            ("--jitter-deg", self.jitter_deg, 45.0),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(CliError::Usage(format!(
+                    "{name} must be a number from 0 to {hi}, got {v}"
+                )));
+            }
+        }
+        if !(1..=100).contains(&self.copies) {
+            return Err(CliError::Usage(format!(
+                "--copies must be 1 to 100, got {}",
+                self.copies
+            )));
+        }
+        Ok(Some(RobustOptions {
+            min_margin: self.min_margin,
+            jitter_mm: self.jitter_mm,
+            jitter_deg: self.jitter_deg,
+            copies: self.copies,
+            seed: self.seed,
+        }))
+    }
 }
 
 pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     let set = load::blockset(args.blockset.as_deref())?;
+    let robust_opts = args.robust_options()?;
     let loaded = load::design(&args.design, &set)?;
     let params = PhysicsParams::for_blockset(&set);
     let dynamic = args.method != Method::Equilibrium;
@@ -72,6 +125,15 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
         Some((r, t.elapsed().as_secs_f64()))
     } else {
         None
+    };
+    let robust = match &robust_opts {
+        Some(o) => {
+            let t = Instant::now();
+            let r = check_robust(&loaded.design.blocks, &params, o)
+                .map_err(|e| CliError::Usage(format!("robustness: {e}")))?;
+            Some((r, t.elapsed().as_secs_f64()))
+        }
+        None => None,
     };
     if let (Some(path), Some((r, _))) = (&args.weak_spots, &eq) {
         let frame = weak_spot_frame(&loaded.design.blocks, r, WEAK_SPOTS_PX)
@@ -97,6 +159,10 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
                 v["weak_spots"] = json!(p);
             }
         }
+        if let Some((r, secs)) = &robust {
+            v["robustness"] = serde_json::to_value(r).expect("verdict serialises");
+            v["robustness"]["seconds"] = json!(secs);
+        }
         println!("{}", serde_json::to_string_pretty(&v).unwrap());
     } else {
         for w in &warnings {
@@ -110,11 +176,14 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
         {
             print_equilibrium(args, &loaded, r, *secs, report.as_ref());
         }
+        if let Some((r, secs)) = &robust {
+            print_robustness(args, &loaded, r, *secs);
+        }
         if let Some(p) = &args.weak_spots {
             println!("wrote the weak-spot map {}", p.display());
         }
     }
-    Ok(match (&report, &eq) {
+    let code = match (&report, &eq) {
         (Some(r), _) => {
             if r.stable {
                 0
@@ -128,7 +197,79 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
             None => EXIT_UNDECIDED,
         },
         (None, None) => unreachable!("some method runs"),
+    };
+    // Robustness can only make the verdict worse.
+    Ok(match &robust {
+        Some((r, _)) if code == 0 && !r.robust => 1,
+        _ => code,
     })
+}
+
+/// The robustness table: per prefix, its least static margin and the block that has
+/// it, the jittered copies that stood, and the verdict.
+fn print_robustness(args: &CheckArgs, loaded: &load::Loaded, r: &Robustness, seconds: f64) {
+    let d = &loaded.design;
+    let o = &r.options;
+    let verdict = match r.first_fragile {
+        None => "robust at every step".to_owned(),
+        Some(n) => format!(
+            "NOT robust from block {} ({:?})",
+            n - 1,
+            d.blocks[n - 1].name
+        ),
+    };
+    println!(
+        "{}: {} blocks, robustness (margin >= {}, {} copies jittered {} mm / {} deg, seed {}): {verdict}  ({:.0} ms)",
+        args.design.display(),
+        d.blocks.len(),
+        o.min_margin,
+        o.copies,
+        o.jitter_mm,
+        o.jitter_deg,
+        o.seed,
+        seconds * 1e3
+    );
+    println!(
+        "{:>3}  {:<16} {:>7} {:<16} {:>8}  verdict",
+        "n", "block", "margin", "weakest", "jittered"
+    );
+    for (b, p) in d.blocks.iter().zip(&r.prefixes) {
+        let weakest = p
+            .weakest_block
+            .and_then(|i| d.blocks.get(i))
+            .map_or(String::new(), |w| truncate(&w.name, 16));
+        let v = if p.robust {
+            "robust".to_owned()
+        } else if !p.stable {
+            "NOT robust: not in equilibrium".to_owned()
+        } else {
+            let mut why = Vec::new();
+            if p.margin.is_none_or(|m| m < o.min_margin) {
+                why.push(format!(
+                    "margin {} < {}",
+                    p.margin.map_or("?".into(), |m| format!("{m:.3}")),
+                    o.min_margin
+                ));
+            }
+            if p.jitter_stood < o.copies {
+                why.push(format!(
+                    "fell in {} of {} jittered copies",
+                    o.copies - p.jitter_stood,
+                    o.copies
+                ));
+            }
+            format!("NOT robust: {}", why.join(", "))
+        };
+        println!(
+            "{:>3}  {:<16} {:>7} {:<16} {:>5}/{:<2}  {v}",
+            p.n,
+            truncate(&b.name, 16),
+            p.margin.map_or("-".into(), |m| format!("{m:.3}")),
+            weakest,
+            p.jitter_stood,
+            o.copies
+        );
+    }
 }
 
 impl CheckArgs {
