@@ -2,6 +2,7 @@
 //! temperatures and limits. Plain data; the CLI fills it from its flags.
 
 use blox_core::BlockSet;
+use blox_equilibrium::RobustOptions;
 use blox_sim::PhysicsParams;
 use serde::Serialize;
 
@@ -85,6 +86,16 @@ impl DesignConfig {
     /// The `seed` of knockout comparisons: `seed * 1000 + 999`.
     pub fn compare_seed(&self) -> u64 {
         self.candidate_seed(999)
+    }
+
+    /// The robustness test of every candidate (blox-equilibrium's defaults: margin
+    /// 0.2, 4 copies jittered 1 mm / 1 degree), seeded by the run's seed so that
+    /// every candidate faces the same jitters and a re-run the same verdicts.
+    pub fn robust_options(&self) -> RobustOptions {
+        RobustOptions {
+            seed: self.seed,
+            ..RobustOptions::default()
+        }
     }
 
     /// Problems with the settings, one line each (empty when fine).

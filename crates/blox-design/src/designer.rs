@@ -5,18 +5,28 @@
 //! conversation (describe, plan, order, positions), repairs of unusable answers with
 //! the exact problems (at most `max_repairs` per stage), then simulation feedback
 //! in fresh conversations (at most `max_feedback_rounds`), re-checking the design
-//! after every correction, the last one included.
+//! after every correction, the last one included. A round fires for a design that
+//! falls and for one that stands but is not robust (blox-equilibrium's verdict: a
+//! thin static margin, or falling when its blocks land 1 mm off); a revision that
+//! falls never replaces a design that stands.
 
 use crate::ask::{Asker, CallStats};
 use crate::config::DesignConfig;
 use crate::parse::parse_design;
 use crate::progress::Progress;
-use crate::prompts::{self, FeedbackFacts};
+use crate::prompts::{self, FeedbackContext, FeedbackFacts, FragileFacts, JitterFall, WeakBlock};
 use crate::report::{FeedbackRecord, StageRecord};
-use crate::views::{Checked, check_and_render, render_poses, render_view};
+use crate::views::{
+    Checked, Standing, check_and_render, judge_robustness, render_poses, render_view,
+};
 use blox_core::{Design, InputError};
-use blox_equilibrium::{EquilibriumOptions, MarginScope, check_equilibrium, margin_feedback};
+use blox_equilibrium::feedback::FEEDBACK_LINES;
+use blox_equilibrium::{
+    EquilibriumOptions, FEEDBACK_MARGIN, LimitMode, MarginScope, Robustness, check_equilibrium,
+    margin_feedback_with,
+};
 use blox_render::{Style, View};
+use blox_sim::BlockPose;
 use blox_vlm::{Message, Transcript, Vlm, VlmError};
 use futures::future::BoxFuture;
 use std::sync::Arc;
@@ -232,10 +242,21 @@ impl CandidateRun<'_> {
         unreachable!("the loop returns")
     }
 
+    /// Drops, checks and renders `design`; a design that stands is also judged for
+    /// robustness (the feedback loop needs the verdict; one that falls is not robust
+    /// anyway, and is judged only if it is the final design).
     async fn check(&self, design: Design) -> Checked {
         let params = self.cfg().physics.clone();
         let size = self.cfg().image_size;
-        crate::views::cpu(move || check_and_render(&design, &params, size)).await
+        let ropts = self.cfg().robust_options();
+        crate::views::cpu(move || {
+            let mut c = check_and_render(&design, &params, size);
+            if c.stable() {
+                judge_robustness(&mut c, &params, &ropts);
+            }
+            c
+        })
+        .await
     }
 
     async fn go(&mut self) -> Result<(Design, Checked), String> {
@@ -263,119 +284,114 @@ impl CandidateRun<'_> {
         self.status("simulating");
         let mut checked = self.check(design.clone()).await;
         let mut round = 0;
-        while !checked.stable() && round < cfg.max_feedback_rounds {
+        // A round for a design that falls, and for one that stands but is not robust.
+        while checked.standing() != Standing::Robust && round < cfg.max_feedback_rounds {
             round += 1;
-            match self.correct(round, &checked, &set_json).await {
-                Some(mut d) => {
-                    d.name = Some(cfg.target.clone());
-                    design = d;
-                    self.status(&format!("simulating (after feedback {round})"));
-                    // Every correction is checked again, the last one included.
-                    checked = self.check(design.clone()).await;
-                    if let Some(f) = self.draft.feedback.last_mut() {
-                        f.stable_after = Some(checked.stable());
-                    }
-                }
-                None => break,
+            let Some(mut d) = self.correct(round, &checked, &set_json).await else {
+                break;
+            };
+            d.name = Some(cfg.target.clone());
+            self.status(&format!("simulating (after feedback {round})"));
+            // Every correction is checked again, the last one included.
+            let revised = self.check(d.clone()).await;
+            let Some(rec) = self.draft.feedback.last_mut() else {
+                break;
+            };
+            rec.stable_after = Some(revised.stable());
+            rec.robust_after = Some(revised.robust());
+            if revised.standing() < checked.standing() {
+                // A fragile design that stands beats a revision that falls. Asking the
+                // same question again would get the same answer: the loop ends.
+                rec.outcome = format!(
+                    "previous design kept: the revision is {} where the design was {}",
+                    revised.standing().name(),
+                    checked.standing().name()
+                );
+                break;
             }
+            design = d;
+            checked = revised;
+        }
+        if checked.robustness.is_none() {
+            // The final design's verdict, for the reports and the selection.
+            let params = cfg.physics.clone();
+            let ropts = cfg.robust_options();
+            checked = crate::views::cpu(move || {
+                judge_robustness(&mut checked, &params, &ropts);
+                checked
+            })
+            .await;
         }
         Ok((design, checked))
     }
 
-    /// One feedback round: `Some(design)` corrected; `None` when the correction was
-    /// unusable or the model could not be reached (the current design stays, the
-    /// candidate goes on with it, and the record says why).
+    /// One feedback round for a design that is not robust (unstable, or stable but
+    /// fragile): `Some(design)` revised; `None` when there is nothing to say, the
+    /// answer was unusable or the model could not be reached (the current design
+    /// stays, the candidate goes on with it, and the record says why).
     async fn correct(&mut self, round: usize, checked: &Checked, set_json: &str) -> Option<Design> {
         let cfg = self.job.config.clone();
         let label = format!("feedback-{round}");
-        self.status(&label);
-        let first = checked
-            .report
-            .first_unstable
-            .expect("unstable has a first prefix");
-        let prefix = &checked.report.prefixes[first];
-        let worst = prefix.worst().clone();
-        let params = cfg.physics.clone();
-        let after_poses = checked.final_poses(first + 1);
-        let limit_deg = params.max_rotation_rad.to_degrees();
-        let others: Vec<(String, f64, f64)> = prefix
-            .motions
-            .iter()
-            .filter(|m| m.index != worst.index)
-            .filter(|m| {
-                m.distance_mm > params.max_displacement_mm
-                    || m.rotation_rad > params.max_rotation_rad
-            })
-            .map(|m| (m.name.clone(), m.distance_mm, m.rotation_rad.to_degrees()))
-            .collect();
-        // Which blocks cannot be balanced and which are close to tipping, from the
-        // static analysis (fast: no margins for every prefix, only the finished design).
-        let eq_blocks = checked.design.blocks.clone();
-        let eq_params = params.clone();
-        let static_notes = crate::views::cpu(move || static_notes(&eq_blocks, &eq_params)).await;
-        let facts = FeedbackFacts {
-            round,
+        let context = FeedbackContext {
             target: cfg.target.clone(),
             blockset_json: set_json.to_owned(),
             design_json: prompts::json_lines(&checked.design.to_value()["blocks"]),
-            added_index: first,
-            added_name: checked.design.blocks[first].name.clone(),
-            moved_index: worst.index,
-            moved_name: worst.name.clone(),
-            displacement_mm: worst.displacement_mm,
-            rotation_deg: worst.rotation_rad.to_degrees(),
-            final_tilt_deg: worst.final_tilt_deg,
-            final_yaw_deg: worst.final_yaw_deg,
-            others,
-            max_displacement_mm: params.max_displacement_mm,
-            max_rotation_deg: limit_deg,
-            static_notes,
+            static_notes: Vec::new(),
         };
-        // Side views of the whole design before simulation, the moved block in red;
-        // the unstable prefix after simulation, same colours.
+        let plan = if checked.stable() {
+            let r = match &checked.robustness {
+                Some(Ok(r)) if !r.robust => r.clone(),
+                _ => return None,
+            };
+            fragile_round(round, checked, &r, context, &cfg).await?
+        } else {
+            unstable_round(round, checked, context, &cfg).await?
+        };
+        self.status(&label);
+        let RoundPlan {
+            prompt,
+            highlight,
+            after,
+            mut record,
+        } = plan;
+        // Side views of the whole design before simulation, the block in question in
+        // red; for an unstable design also the failed prefix after simulation.
         let blocks = checked.design.blocks.clone();
         let size = cfg.image_size;
-        let hi = worst.index;
-        let rendered = crate::views::cpu(move || -> Result<[Vec<u8>; 3], String> {
-            let style = Style::Highlight(hi);
-            Ok([
-                render_view(&blocks, &style, View::X, size)?,
-                render_view(&blocks, &style, View::Y, size)?,
-                render_poses(&blocks[..=first], &after_poses, Some(hi), size)?,
-            ])
-        })
-        .await;
-        let mut rec = FeedbackRecord {
-            round,
-            added_block: facts.added_name.clone(),
-            moved_block: facts.moved_name.clone(),
-            moved_index: facts.moved_index,
-            displacement_mm: facts.displacement_mm,
-            rotation_deg: facts.rotation_deg,
-            images: Vec::new(),
-            outcome: String::new(),
-            repairs: 0,
-            stable_after: None,
-            static_notes: facts.static_notes.clone(),
-        };
+        let rendered =
+            crate::views::cpu(move || -> Result<Vec<(&'static str, Vec<u8>)>, String> {
+                let style = Style::Highlight(highlight);
+                let mut images = vec![
+                    ("x", render_view(&blocks, &style, View::X, size)?),
+                    ("y", render_view(&blocks, &style, View::Y, size)?),
+                ];
+                if let Some((n, poses)) = after {
+                    images.push((
+                        "after",
+                        render_poses(&blocks[..n], &poses, Some(highlight), size)?,
+                    ));
+                }
+                Ok(images)
+            })
+            .await;
         let images = match rendered {
             Ok(i) => i,
             Err(e) => {
-                rec.outcome =
+                record.outcome =
                     format!("cannot render the feedback images ({e}); previous design kept");
-                self.draft.feedback.push(rec);
+                self.draft.feedback.push(record);
                 return None;
             }
         };
-        for (name, png) in ["x", "y", "after"].iter().zip(&images) {
+        for (name, png) in &images {
             let file = format!("feedback-{round}-{name}.png");
-            rec.images.push(file.clone());
+            record.images.push(file.clone());
             self.draft.images.push((file, png.clone()));
         }
-        let refs: Vec<&[u8]> = images.iter().map(Vec::as_slice).collect();
+        let refs: Vec<&[u8]> = images.iter().map(|(_, png)| png.as_slice()).collect();
         let mut conv = vec![
             Message::system(prompts::system_design()),
-            Message::user_with_images(prompts::feedback(&facts), &refs),
+            Message::user_with_images(prompt, &refs),
         ];
         let conversation = format!("feedback-{round}");
         let r = self
@@ -384,26 +400,175 @@ impl CandidateRun<'_> {
         let (outcome, stage) = match r {
             Ok(x) => x,
             Err(e) => {
-                rec.outcome = format!("{e}; previous design kept");
-                self.draft.feedback.push(rec);
+                record.outcome = format!("{e}; previous design kept");
+                self.draft.feedback.push(record);
                 return None;
             }
         };
-        rec.repairs = stage.repairs;
+        record.repairs = stage.repairs;
         self.draft.stages.push(stage);
         let out = match outcome {
             JsonOutcome::Design(d) => {
-                rec.outcome = "corrected".into();
+                record.outcome = "corrected".into();
                 Some(d)
             }
             JsonOutcome::Unusable(msg) => {
-                rec.outcome = format!("unusable, previous design kept: {msg}");
+                record.outcome = format!("unusable, previous design kept: {msg}");
                 None
             }
         };
-        self.draft.feedback.push(rec);
+        self.draft.feedback.push(record);
         out
     }
+}
+
+/// What one feedback round shows the model.
+struct RoundPlan {
+    prompt: String,
+    /// The block drawn in red.
+    highlight: usize,
+    /// Unstable rounds: the failed prefix's size and where its blocks ended.
+    after: Option<(usize, Vec<BlockPose>)>,
+    record: FeedbackRecord,
+}
+
+/// The round for a design that falls: which block's addition broke it, the block
+/// that moved most, the others that moved, and the static analysis's notes.
+async fn unstable_round(
+    round: usize,
+    checked: &Checked,
+    mut context: FeedbackContext,
+    cfg: &DesignConfig,
+) -> Option<RoundPlan> {
+    let first = checked.report.first_unstable?;
+    let prefix = checked.report.prefixes.get(first)?;
+    let worst = prefix.worst().clone();
+    let params = &cfg.physics;
+    let others: Vec<(String, f64, f64)> = prefix
+        .motions
+        .iter()
+        .filter(|m| m.index != worst.index)
+        .filter(|m| {
+            m.distance_mm > params.max_displacement_mm || m.rotation_rad > params.max_rotation_rad
+        })
+        .map(|m| (m.name.clone(), m.distance_mm, m.rotation_rad.to_degrees()))
+        .collect();
+    // Which blocks cannot be balanced and which are close to tipping, from the
+    // static analysis (fast: no margins for every prefix, only the finished design).
+    let blocks = checked.design.blocks.clone();
+    let p = params.clone();
+    context.static_notes = crate::views::cpu(move || static_notes(&blocks, &p, true)).await;
+    let added_name = checked.design.blocks.get(first)?.name.clone();
+    let facts = FeedbackFacts {
+        context,
+        added_index: first,
+        added_name: added_name.clone(),
+        moved_index: worst.index,
+        moved_name: worst.name.clone(),
+        displacement_mm: worst.displacement_mm,
+        rotation_deg: worst.rotation_rad.to_degrees(),
+        final_tilt_deg: worst.final_tilt_deg,
+        final_yaw_deg: worst.final_yaw_deg,
+        others,
+        max_displacement_mm: params.max_displacement_mm,
+        max_rotation_deg: params.max_rotation_rad.to_degrees(),
+    };
+    let mut record = FeedbackRecord::new(round, "unstable", &added_name);
+    record.moved_block = Some(worst.name.clone());
+    record.moved_index = Some(worst.index);
+    record.displacement_mm = Some(worst.displacement_mm);
+    record.rotation_deg = Some(facts.rotation_deg);
+    record.static_notes = facts.context.static_notes.clone();
+    Some(RoundPlan {
+        prompt: prompts::feedback(&facts),
+        highlight: worst.index,
+        after: Some((first + 1, checked.final_poses(first + 1))),
+        record,
+    })
+}
+
+/// The round for a design that stands but is not robust (`r`): the weakest block
+/// when its margin is too thin (its margin and which way it tips), the first step
+/// that fell with the blocks a little off, and blocks the static analysis cannot
+/// balance. `None` when the verdict names nothing to fix (e.g. the solver gave no
+/// margins).
+async fn fragile_round(
+    round: usize,
+    checked: &Checked,
+    r: &Robustness,
+    mut context: FeedbackContext,
+    cfg: &DesignConfig,
+) -> Option<RoundPlan> {
+    let blocks = &checked.design.blocks;
+    let name = |i: usize| blocks.get(i).map(|b| b.name.clone());
+    let weak = r
+        .least_margin
+        .filter(|m| *m < r.options.min_margin)
+        .and_then(|margin| {
+            let n = r.least_margin_prefix?;
+            let p = r.prefixes.get(n.checked_sub(1)?)?;
+            let index = r.least_margin_block?;
+            Some(WeakBlock {
+                index,
+                name: name(index)?,
+                margin,
+                towards: p.weak_direction.as_ref().map(|d| d.name.clone()),
+                tips: p.weak_mode != Some(LimitMode::Sliding),
+                // Least before the finished design: the step, by its last block.
+                while_building: if n < blocks.len() {
+                    name(n - 1).map(|b| (n - 1, b))
+                } else {
+                    None
+                },
+            })
+        });
+    let jitter = r
+        .prefixes
+        .iter()
+        .find(|p| p.jitter_stood < r.options.copies)
+        .and_then(|p| {
+            let i = p.n.checked_sub(1)?;
+            Some(JitterFall {
+                n: p.n,
+                block_index: i,
+                block_name: name(i)?,
+                fell: r.options.copies - p.jitter_stood,
+                copies: r.options.copies,
+            })
+        });
+    // Only the blocks that cannot be balanced: the weakest block is named above, with
+    // its margin, so the notes' weak-block lines would repeat it.
+    let b = blocks.clone();
+    let p = cfg.physics.clone();
+    context.static_notes = crate::views::cpu(move || static_notes(&b, &p, false)).await;
+    if weak.is_none() && jitter.is_none() && context.static_notes.is_empty() {
+        return None;
+    }
+    let first = r.first_fragile.and_then(|n| n.checked_sub(1)).unwrap_or(0);
+    let highlight = weak
+        .as_ref()
+        .map(|w| w.index)
+        .or(jitter.as_ref().map(|j| j.block_index))
+        .unwrap_or(first);
+    let facts = FragileFacts {
+        context,
+        weak,
+        jitter,
+        highlight_name: name(highlight)?,
+        min_margin: r.options.min_margin,
+        jitter_mm: r.options.jitter_mm,
+        jitter_deg: r.options.jitter_deg,
+    };
+    let mut record = FeedbackRecord::new(round, "not robust", &name(first)?);
+    record.weak = facts.weak.clone();
+    record.jitter = facts.jitter.clone();
+    record.static_notes = facts.context.static_notes.clone();
+    Some(RoundPlan {
+        prompt: prompts::fragile_feedback(&facts),
+        highlight,
+        after: None,
+        record,
+    })
 }
 
 /// A failed call in a few words (the client already retried transient errors).
@@ -411,15 +576,25 @@ fn call_failure(e: &VlmError) -> String {
     format!("the model could not be reached: {e}")
 }
 
-/// The static-equilibrium sentences for a dropped design; empty when the analysis
-/// has nothing to add or could not be made (it is an aid, never a verdict here).
-fn static_notes(blocks: &[blox_core::Block], params: &blox_sim::PhysicsParams) -> Vec<String> {
-    let opts = EquilibriumOptions::with_margins(MarginScope::Final);
+/// The static-equilibrium sentences for a dropped design: blocks that cannot be
+/// balanced, and with `weak_lines` also blocks close to tipping in the finished
+/// design. Empty when the analysis has nothing to add or could not be made (it is
+/// an aid, never a verdict here).
+fn static_notes(
+    blocks: &[blox_core::Block],
+    params: &blox_sim::PhysicsParams,
+    weak_lines: bool,
+) -> Vec<String> {
+    let (scope, threshold, lines) = if weak_lines {
+        (MarginScope::Final, FEEDBACK_MARGIN, FEEDBACK_LINES)
+    } else {
+        (MarginScope::None, 0.0, 0)
+    };
     let design = Design {
         blocks: blocks.to_vec(),
         ..Design::default()
     };
-    check_equilibrium(blocks, params, &opts)
-        .map(|r| margin_feedback(&r, &design))
+    check_equilibrium(blocks, params, &EquilibriumOptions::with_margins(scope))
+        .map(|r| margin_feedback_with(&r, &design, threshold, lines))
         .unwrap_or_default()
 }

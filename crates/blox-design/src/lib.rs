@@ -6,9 +6,11 @@
 //! positions (the official JSON list), every unusable answer sent back with its exact
 //! problems (at most 2 repairs a stage), then up to 2 rounds of simulation feedback
 //! (moved block, displacement x/y/z, rotation, highlighted side views, the state after
-//! simulation), re-checking after every correction. A [`Judge`] ([`VlmJudge`]) rates
-//! each design 1-5 from its render (describe-and-guess first, then the rubric), and
-//! the selection keeps stable designs, then the top rating, then runs a knockout
+//! simulation), re-checking after every correction; a design that stands but is not
+//! robust gets such a round too (the weakest block, its margin, which way it tips).
+//! A [`Judge`] ([`VlmJudge`]) rates each design 1-5 from its render
+//! (describe-and-guess first, then the rubric), and the selection keeps robust
+//! designs (else stable ones), then the top rating, then runs a knockout
 //! judged in both orders ([`select`](select::select)). Everything is written to a run
 //! folder ([`RunFolder`]) as it finishes.
 //!

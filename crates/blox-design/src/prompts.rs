@@ -13,6 +13,11 @@
 //! - feedback: a fresh conversation with the current design (with the z each block
 //!   reached), which block moved, by how much (x, y, z mm) and how far it turned,
 //!   two side views with that block red, and a view after the simulation.
+//! - fragile feedback: the same frame for a design that stands but is not robust:
+//!   the weakest block, its margin (a number and what it means) and which way it
+//!   tips, and/or the step at which the structure falls when its blocks land a
+//!   little off; two side views with the weak block red; a revision that keeps the
+//!   look.
 //! - rate (two turns): first describe an image and guess what it is, not knowing the
 //!   target; then rate the resemblance to the target on a 1-5 rubric.
 //! - compare: which of two images looks more like the target.
@@ -186,14 +191,22 @@ Fix these problems and answer again with the whole corrected design, keeping wha
     )
 }
 
-/// What the feedback prompt says about the failed check.
+/// What every correction prompt shows first, and what the static analysis adds.
 #[derive(Clone, Debug)]
-pub struct FeedbackFacts {
-    pub round: usize,
+pub struct FeedbackContext {
     pub target: String,
     pub blockset_json: String,
     /// The current design with z, pretty JSON.
     pub design_json: String,
+    /// Sentences from the static-equilibrium analysis (blox-equilibrium): blocks that
+    /// cannot be balanced and which way they tip, weak blocks with their margin.
+    pub static_notes: Vec<String>,
+}
+
+/// What the feedback prompt says about the failed check.
+#[derive(Clone, Debug)]
+pub struct FeedbackFacts {
+    pub context: FeedbackContext,
     /// Index and name of the block whose addition made the structure unstable.
     pub added_index: usize,
     pub added_name: String,
@@ -208,9 +221,50 @@ pub struct FeedbackFacts {
     pub others: Vec<(String, f64, f64)>,
     pub max_displacement_mm: f64,
     pub max_rotation_deg: f64,
-    /// Sentences from the static-equilibrium analysis (blox-equilibrium): blocks that
-    /// cannot be balanced and which way they tip, weak blocks with their margin.
-    pub static_notes: Vec<String>,
+}
+
+/// The weakest block of a design that stands: its static margin (load factor: the
+/// sideways push, as a fraction of its weight, that upsets it) and which way.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WeakBlock {
+    pub index: usize,
+    pub name: String,
+    pub margin: f64,
+    /// "+x", "-x+y", ...; `None` when the analysis gives no direction.
+    pub towards: Option<String>,
+    /// Whether the push tips it over (else it slides).
+    pub tips: bool,
+    /// When the margin is least while the structure is being built, not in the
+    /// finished design: the last block placed at that step (index, name).
+    pub while_building: Option<(usize, String)>,
+}
+
+/// The first step at which jittered copies of a design fell.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JitterFall {
+    /// Prefix size (the first `n` blocks) and the block added at that step.
+    pub n: usize,
+    pub block_index: usize,
+    pub block_name: String,
+    /// Copies in which that prefix fell, of `copies`.
+    pub fell: u32,
+    pub copies: u32,
+}
+
+/// What the fragile-design prompt says: a design that stands but is not robust.
+#[derive(Clone, Debug)]
+pub struct FragileFacts {
+    pub context: FeedbackContext,
+    /// The weakest block, when its margin is below `min_margin`.
+    pub weak: Option<WeakBlock>,
+    /// The first step that fell in the jittered copies, if any did.
+    pub jitter: Option<JitterFall>,
+    /// The block shown in red.
+    pub highlight_name: String,
+    /// The robustness test: least margin, shift (mm) and largest turn (deg).
+    pub min_margin: f64,
+    pub jitter_mm: f64,
+    pub jitter_deg: f64,
 }
 
 fn direction_words(d: [f64; 3]) -> String {
@@ -228,21 +282,46 @@ fn direction_words(d: [f64; 3]) -> String {
     }
 }
 
-/// A correction request after a failed stability check (fresh conversation).
-pub fn feedback(f: &FeedbackFacts) -> String {
-    let [dx, dy, dz] = f.displacement_mm;
+/// The frame every correction prompt shares: the target, the block set and the
+/// design; `finding` (what the check found); the static notes; what the images
+/// show; the request `ask`, and the answer format.
+fn correction(c: &FeedbackContext, finding: &str, images: &str, ask: &str) -> String {
     let mut s = format!(
         "{}\nWe are building a block model of \"{}\" from these blocks:\n```json\n{}\n```\n\
 This is the current design, in build order, with the height z (mm) each block's centre reached \
-when it was dropped:\n```json\n{}\n```\n\
-In the physics simulation it does not stand. When block {} (\"{}\") was added, block {} (\"{}\") \
+when it was dropped:\n```json\n{}\n```\n{finding}",
+        Stage::Feedback.heading(),
+        c.target,
+        c.blockset_json,
+        c.design_json,
+    );
+    if !c.static_notes.is_empty() {
+        s.push_str("\nA static analysis of the contact forces adds:");
+        for n in &c.static_notes {
+            s.push_str(&format!("\n- {n}"));
+        }
+    }
+    s.push_str(&format!("\n{images}\n{ask} {}", design_format()));
+    s
+}
+
+/// What the two side views show, with block `red` in red.
+fn side_views(red: &str, before: &str) -> String {
+    format!(
+        "Image 1 is a side view looking along -x (y to the right, z up) and image 2 a side view \
+looking along +y (x to the right, z up), both of the design{before}, with block \"{red}\" in red \
+and the others white."
+    )
+}
+
+/// A correction request after a failed stability check (fresh conversation).
+pub fn feedback(f: &FeedbackFacts) -> String {
+    let [dx, dy, dz] = f.displacement_mm;
+    let mut finding = format!(
+        "In the physics simulation it does not stand. When block {} (\"{}\") was added, block {} (\"{}\") \
 moved by (x {dx:.1}, y {dy:.1}, z {dz:.1}) mm, that is {}, and turned by {:.1} degrees (it ended \
 tilted {:.1} degrees from upright, at yaw {:.0} degrees). A block counts as unstable when it moves \
 more than {:.0} mm or turns more than {:.1} degrees.",
-        Stage::Feedback.heading(),
-        f.target,
-        f.blockset_json,
-        f.design_json,
         f.added_index,
         f.added_name,
         f.moved_index,
@@ -260,30 +339,80 @@ more than {:.0} mm or turns more than {:.1} degrees.",
             .iter()
             .map(|(n, d, r)| format!("\"{n}\" ({d:.0} mm, {r:.0} degrees)"))
             .collect();
-        s.push_str(&format!(
+        finding.push_str(&format!(
             " Other blocks that moved too: {}.",
             list.join(", ")
         ));
     }
-    if !f.static_notes.is_empty() {
-        s.push_str("\nA static analysis of the contact forces adds:");
-        for n in &f.static_notes {
-            s.push_str(&format!("\n- {n}"));
-        }
+    let images = format!(
+        "{} Image 3 shows the structure as it ended after the simulation, block \"{}\" again in red.",
+        side_views(&f.moved_name, " before the simulation"),
+        f.moved_name
+    );
+    let ask = format!(
+        "Change the design so that every block stays put at every step of the build, while it \
+still looks like a {}.",
+        f.context.target
+    );
+    correction(&f.context, &finding, &images, &ask)
+}
+
+/// A revision request for a design that stands but is fragile (fresh conversation).
+pub fn fragile_feedback(f: &FragileFacts) -> String {
+    let mut finding =
+        "In the physics simulation it stands, but only just: a robot places every block \
+a little off, and this design is not safe against that."
+            .to_owned();
+    if let Some(w) = &f.weak {
+        let building = match &w.while_building {
+            Some((i, _)) if *i == w.index => {
+                " while the structure is being built (right after it is placed)".to_owned()
+            }
+            Some((i, name)) => format!(
+                " while the structure is being built (once block {i} (\"{name}\") is placed)"
+            ),
+            None => String::new(),
+        };
+        let towards = w
+            .towards
+            .as_ref()
+            .map_or(String::new(), |d| format!(" towards {d}"));
+        let verb = if w.tips {
+            "tips it over"
+        } else {
+            "makes it slide"
+        };
+        finding.push_str(&format!(
+            " Block {} (\"{}\") is the weakest{building}: its margin is only {m:.2}, that is, a sideways \
+push of {m:.2} of its weight{towards} (or tilting the table by {:.1} degrees that way) {verb}. A \
+robust design keeps every block's margin at {:.2} or more.",
+            w.index,
+            w.name,
+            w.margin.atan().to_degrees(),
+            f.min_margin,
+            m = w.margin,
+        ));
     }
-    s.push_str(&format!(
-        "\nImage 1 is a side view looking along -x (y to the right, z up) and image 2 a side view \
-looking along +y (x to the right, z up), both of the design before the simulation, with block \
-\"{}\" in red and the others white. Image 3 shows the structure as it ended after the \
-simulation, block \"{}\" again in red.\n\
-Change the design so that every block stays put at every step of the build, while it still looks \
-like a {}. {}",
-        f.moved_name,
-        f.moved_name,
-        f.target,
-        design_format()
-    ));
-    s
+    if let Some(j) = &f.jitter {
+        finding.push_str(&format!(
+            " When every block lands {} mm off and turned by up to {} degrees, the first {} blocks \
+do not stand: in {} of {} tries, something falls once block {} (\"{}\") is placed.",
+            f.jitter_mm, f.jitter_deg, j.n, j.fell, j.copies, j.block_index, j.block_name
+        ));
+    }
+    let ask = format!(
+        "Revise the design so that it keeps its look (the same parts, in the same places, as far as \
+possible) but stands with room to spare: for example move the weak block's centre further in \
+over what supports it, widen or lower its support, or weigh down its other end. It must still \
+look like a {}.",
+        f.context.target
+    );
+    correction(
+        &f.context,
+        &finding,
+        &side_views(&f.highlight_name, ""),
+        &ask,
+    )
 }
 
 /// Rating turn 1: describe and guess, without the target.
@@ -367,6 +496,84 @@ mod tests {
             serde_json::from_str::<serde_json::Value>(&json_lines(&o)).unwrap(),
             o
         );
+    }
+
+    fn context() -> FeedbackContext {
+        FeedbackContext {
+            target: "crane".into(),
+            blockset_json: "{\"set\": 1}".into(),
+            design_json: "[\"design\"]".into(),
+            static_notes: vec!["block \"arm\" cannot be balanced".into()],
+        }
+    }
+
+    /// Both kinds of feedback: the same frame (heading, set, design, notes, format),
+    /// their own finding, images and request.
+    #[test]
+    fn both_feedback_prompts_share_the_frame() {
+        let unstable = feedback(&FeedbackFacts {
+            context: context(),
+            added_index: 1,
+            added_name: "arm".into(),
+            moved_index: 1,
+            moved_name: "arm".into(),
+            displacement_mm: [30.0, 0.0, -40.0],
+            rotation_deg: 80.0,
+            final_tilt_deg: 80.0,
+            final_yaw_deg: 0.0,
+            others: Vec::new(),
+            max_displacement_mm: 10.0,
+            max_rotation_deg: 5.7,
+        });
+        let fragile = fragile_feedback(&FragileFacts {
+            context: context(),
+            weak: Some(WeakBlock {
+                index: 2,
+                name: "hook".into(),
+                margin: 0.12,
+                towards: Some("-y".into()),
+                tips: false,
+                while_building: Some((3, "boom".into())),
+            }),
+            jitter: Some(JitterFall {
+                n: 3,
+                block_index: 2,
+                block_name: "hook".into(),
+                fell: 1,
+                copies: 4,
+            }),
+            highlight_name: "hook".into(),
+            min_margin: 0.2,
+            jitter_mm: 1.0,
+            jitter_deg: 1.0,
+        });
+        for p in [&unstable, &fragile] {
+            assert_eq!(Stage::of_prompt(p), Some(Stage::Feedback));
+            assert!(p.contains("\"crane\"") && p.contains("[\"design\"]"), "{p}");
+            assert!(
+                p.contains("adds:\n- block \"arm\" cannot be balanced\n"),
+                "{p}"
+            );
+            assert!(p.ends_with(design_format()), "{p}");
+        }
+        assert!(unstable.contains("does not stand") && unstable.contains("Image 3"));
+        assert!(!fragile.contains("Image 3"));
+        assert!(
+            fragile.contains(
+                "Block 2 (\"hook\") is the weakest while the structure is being built (once block 3 \
+(\"boom\") is placed): its margin is only 0.12, that is, a sideways push of 0.12 of its weight \
+towards -y (or tilting the table by 6.8 degrees that way) makes it slide."
+            ),
+            "{fragile}"
+        );
+        assert!(
+            fragile.contains(
+                "When every block lands 1 mm off and turned by up to 1 degrees, the first 3 blocks \
+do not stand: in 1 of 4 tries, something falls once block 2 (\"hook\") is placed."
+            ),
+            "{fragile}"
+        );
+        assert!(fragile.contains("with block \"hook\" in red"));
     }
 
     #[test]

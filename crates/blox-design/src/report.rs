@@ -4,7 +4,9 @@
 use crate::ask::CallStats;
 use crate::config::Temperatures;
 use crate::judge::Rating;
+use crate::prompts::{JitterFall, WeakBlock};
 use crate::select::Selection;
+use blox_equilibrium::RobustnessSummary;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -36,26 +38,61 @@ impl StageRecord {
     }
 }
 
-/// One stability-correction round.
+/// One feedback round: a correction of an unstable design, or a revision of one
+/// that stands but is not robust.
 #[derive(Clone, Debug, Serialize)]
 pub struct FeedbackRecord {
     pub round: usize,
-    /// The block whose addition made the structure unstable.
+    /// Why the round was asked for: "unstable" or "not robust".
+    pub reason: String,
+    /// The block whose addition made the structure unstable (not robust: the block
+    /// added at the first step that is not robust).
     pub added_block: String,
-    /// The block that moved most (shown in red).
-    pub moved_block: String,
-    pub moved_index: usize,
-    pub displacement_mm: [f64; 3],
-    pub rotation_deg: f64,
+    /// Unstable: the block that moved most (shown in red), how far and how much it
+    /// turned.
+    pub moved_block: Option<String>,
+    pub moved_index: Option<usize>,
+    pub displacement_mm: Option<[f64; 3]>,
+    pub rotation_deg: Option<f64>,
+    /// Not robust: the weakest block (shown in red) when its margin is too thin,
+    /// and the first step that fell with the blocks 1 mm off, if any did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weak: Option<WeakBlock>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jitter: Option<JitterFall>,
     /// Image files in the candidate folder.
     pub images: Vec<String>,
     /// "corrected", or why the previous design was kept.
     pub outcome: String,
     pub repairs: u32,
-    /// The verdict of the re-check of the corrected design.
+    /// The verdicts of the re-check of the corrected design.
     pub stable_after: Option<bool>,
+    pub robust_after: Option<bool>,
     /// What the static-equilibrium analysis added to the feedback (may be empty).
     pub static_notes: Vec<String>,
+}
+
+impl FeedbackRecord {
+    /// A round not yet asked: no images, no outcome.
+    pub fn new(round: usize, reason: &str, added_block: &str) -> FeedbackRecord {
+        FeedbackRecord {
+            round,
+            reason: reason.to_owned(),
+            added_block: added_block.to_owned(),
+            moved_block: None,
+            moved_index: None,
+            displacement_mm: None,
+            rotation_deg: None,
+            weak: None,
+            jitter: None,
+            images: Vec::new(),
+            outcome: String::new(),
+            repairs: 0,
+            stable_after: None,
+            robust_after: None,
+            static_notes: Vec::new(),
+        }
+    }
 }
 
 /// The final check of a candidate's design.
@@ -83,6 +120,11 @@ pub struct CandidateReport {
     pub repairs: u32,
     pub feedback: Vec<FeedbackRecord>,
     pub stability: Option<StabilitySummary>,
+    /// The robustness verdict of the final design (also in its design.json).
+    pub robustness: Option<RobustnessSummary>,
+    /// Why there is no verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robustness_error: Option<String>,
     pub rating: Option<Rating>,
     /// Calls, cache hits and tokens of this candidate (design and rating).
     pub stats: CallStats,
@@ -117,6 +159,8 @@ pub struct Totals {
     pub spent_completion_tokens: u64,
     pub failed_candidates: usize,
     pub stable_candidates: usize,
+    /// Stable and robust.
+    pub robust_candidates: usize,
     pub wall_seconds: f64,
 }
 
@@ -125,6 +169,7 @@ pub struct Totals {
 pub struct BestSummary {
     pub candidate: usize,
     pub stable: bool,
+    pub robustness: Option<RobustnessSummary>,
     pub rating: Option<u8>,
     pub blocks: usize,
     pub design: String,
@@ -155,6 +200,25 @@ pub struct RunReport {
     pub totals: Totals,
 }
 
+/// The robustness verdict in words: "robust (least margin 0.25)", or "NOT robust
+/// from block 1 "arm" (least margin 0.17 at "arm")".
+pub fn robustness_text(r: &RobustnessSummary) -> String {
+    let margin = match (r.least_static_margin, &r.least_margin_block_name) {
+        (Some(m), Some(b)) => format!("least margin {m:.2} at \"{b}\""),
+        (Some(m), None) => format!("least margin {m:.2}"),
+        (None, _) => "no static margin".to_owned(),
+    };
+    if r.robust {
+        format!("robust ({margin})")
+    } else {
+        let from = match (r.first_fragile_prefix, &r.first_fragile_block_name) {
+            (Some(n), Some(b)) => format!(" from block {} \"{b}\"", n - 1),
+            _ => String::new(),
+        };
+        format!("NOT robust{from} ({margin})")
+    }
+}
+
 fn rating_text(r: &Option<Rating>) -> String {
     match r {
         Some(Rating { score: Some(s), .. }) => s.to_string(),
@@ -181,10 +245,13 @@ impl RunReport {
         if let Some(b) = &self.best {
             let _ = writeln!(
                 s,
-                "**Best: candidate {}** ({} blocks, {}, rating {}): `{}`, `best/iso.png`.\n",
+                "**Best: candidate {}** ({} blocks, {}, {}, rating {}): `{}`, `best/iso.png`.\n",
                 b.candidate,
                 b.blocks,
                 if b.stable { "stable" } else { "NOT stable" },
+                b.robustness
+                    .as_ref()
+                    .map_or("robustness not judged".into(), robustness_text),
                 b.rating.map_or("-".into(), |r| r.to_string()),
                 b.design
             );
@@ -192,14 +259,18 @@ impl RunReport {
         let _ = writeln!(s, "## Candidates\n");
         let _ = writeln!(
             s,
-            "| # | status | blocks | repairs | feedback rounds | stable | badness | rating | guessed | calls | cache hits | tokens |"
+            "| # | status | blocks | repairs | feedback rounds | stable | robust | least margin | badness | rating | guessed | calls | cache hits | tokens |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(
+            s,
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        );
         for c in &self.candidates {
             let st = c.stability.as_ref();
+            let rb = c.robustness.as_ref();
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 c.index,
                 if c.status == "ok" {
                     "ok".to_owned()
@@ -210,6 +281,9 @@ impl RunReport {
                 c.repairs,
                 c.feedback.len(),
                 st.map_or("-", |x| if x.stable { "yes" } else { "no" }),
+                rb.map_or("-", |x| if x.robust { "yes" } else { "no" }),
+                rb.and_then(|x| x.least_static_margin)
+                    .map_or("-".into(), |m| format!("{m:.2}")),
                 st.map_or("-".into(), |x| format!("{:.2}", x.badness)),
                 rating_text(&c.rating),
                 c.rating
@@ -234,6 +308,28 @@ impl RunReport {
                 let _ = writeln!(s, "- candidate {k}: {note}");
             }
         }
+        let rounds: Vec<(usize, &FeedbackRecord)> = self
+            .candidates
+            .iter()
+            .flat_map(|c| c.feedback.iter().map(move |f| (c.index, f)))
+            .collect();
+        if !rounds.is_empty() {
+            let _ = writeln!(s, "\n## Feedback\n");
+            for (k, f) in rounds {
+                let after = match (f.outcome.as_str(), f.stable_after) {
+                    ("corrected", Some(st)) => format!(
+                        "; the revision is {}",
+                        crate::views::Standing::of(st, f.robust_after == Some(true)).name()
+                    ),
+                    _ => String::new(),
+                };
+                let _ = writeln!(
+                    s,
+                    "- candidate {k}, round {} ({}): {}{after}",
+                    f.round, f.reason, f.outcome
+                );
+            }
+        }
         if !self.failures.is_empty() {
             let _ = writeln!(s, "\n## Failures\n");
             for f in &self.failures {
@@ -246,8 +342,10 @@ impl RunReport {
                 s,
                 "{} candidates with a design; {}; top rating {}; finalists {:?}.\n",
                 sel.considered.len(),
-                if sel.stable_only {
-                    "only stable ones kept"
+                if sel.robust_only {
+                    "only robust ones kept"
+                } else if sel.stable_only {
+                    "none robust, only stable ones kept"
                 } else {
                     "none stable, all kept"
                 },

@@ -5,7 +5,8 @@
 //! ```text
 //! DIR/report.json, report.md     the run (rewritten after every candidate: status "running")
 //! DIR/blockset.json              the block set used
-//! DIR/candidates/K/              K = 0, 1, ...: design.json (form b, z from the drop, types),
+//! DIR/candidates/K/              K = 0, 1, ...: design.json (form b, z from the drop, types,
+//!                                "stable", "robustness": the verdict in short),
 //!                                iso.png x.png y.png after.png, feedback-R-{x,y,after}.png,
 //!                                transcript.md (+ images/), result.json
 //! DIR/knockout/transcript.md     the comparisons
@@ -25,7 +26,8 @@ use crate::judge::{Judge, Rating};
 use crate::progress::Progress;
 use crate::report::{BestSummary, CacheInfo, CandidateReport, RunReport, StabilitySummary, Totals};
 use crate::select::{Contender, select};
-use crate::views::{Checked, check_design, render_poses, render_view};
+use crate::views::{Checked, Standing, check_design, render_poses, render_view};
+use blox_equilibrium::{RobustnessSummary, check_robust};
 use blox_render::{Style, View};
 use blox_vlm::ClientStats;
 use blox_vlm::Transcript;
@@ -309,6 +311,7 @@ pub async fn run_design(setup: RunSetup, folder: RunFolder) -> Result<RunReport,
             Some(BestSummary {
                 candidate: sel.best,
                 stable: c.stable,
+                robustness: f.report.robustness.clone(),
                 rating: c.rating,
                 blocks: f.report.stability.as_ref().map_or(0, |s| s.blocks),
                 design: "best/design.json".into(),
@@ -341,6 +344,13 @@ fn totals(shared: &Shared, cands: &[CandidateReport], sel: Option<&CallStats>) -
         stable_candidates: cands
             .iter()
             .filter(|c| c.stability.as_ref().is_some_and(|s| s.stable))
+            .count(),
+        robust_candidates: cands
+            .iter()
+            .filter(|c| {
+                c.stability.as_ref().is_some_and(|s| s.stable)
+                    && c.robustness.as_ref().is_some_and(|r| r.robust)
+            })
             .count(),
         wall_seconds: shared.started.elapsed().as_secs_f64(),
     }
@@ -409,6 +419,8 @@ fn failed_report(k: usize, reason: String, draft: Draft, seconds: f64) -> Candid
         stages: draft.stages,
         feedback: draft.feedback,
         stability: None,
+        robustness: None,
+        robustness_error: None,
         rating: None,
         stats: draft.stats,
         seconds,
@@ -488,8 +500,30 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
             crate::views::cpu(move || check_design(&design, &params)).await
         }
     };
-    let size = cfg.image_size;
     let mut checked = checked;
+    let robustness = match checked.robustness.take() {
+        Some(r) => r.map(|r| r.summary(&checked.design.blocks)),
+        None => match recorded_robustness(&checked.design) {
+            Some(s) => Ok(s),
+            None => {
+                progress.candidate(k, "judging robustness");
+                let b = checked.design.blocks.clone();
+                let (p, o) = (cfg.physics.clone(), cfg.robust_options());
+                crate::views::cpu(move || {
+                    check_robust(&b, &p, &o)
+                        .map(|r| r.summary(&b))
+                        .map_err(|e| e.to_string())
+                })
+                .await
+            }
+        },
+    };
+    let (robustness, robustness_error) = match robustness {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(e)),
+    };
+    let robust = robustness.as_ref().is_some_and(|r| r.robust);
+    let size = cfg.image_size;
     let iso = match checked.iso_png.take() {
         Some(r) => r,
         None => {
@@ -513,6 +547,9 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     design_out
         .metadata
         .insert("stable".into(), json!(checked.stable()));
+    if let Some(r) = &robustness {
+        design_out.metadata.insert("robustness".into(), json!(r));
+    }
     let design_json = design_out.to_json_pretty();
     shared
         .folder
@@ -529,7 +566,7 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     let st = summary(&checked);
     let status = format!(
         "done: {}, rating {}",
-        if st.stable { "stable" } else { "unstable" },
+        Standing::of(st.stable, robust).name(),
         rating.score.map_or("-".into(), |s| s.to_string())
     );
     let report = CandidateReport {
@@ -541,6 +578,8 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         stages: draft.stages,
         feedback: draft.feedback,
         stability: Some(st),
+        robustness,
+        robustness_error,
         rating: Some(rating.clone()),
         stats,
         seconds: t0.elapsed().as_secs_f64(),
@@ -559,6 +598,7 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         index: k,
         rating: rating.score,
         stable: checked.stable(),
+        robust,
         badness: checked.badness,
         moved_blocks: checked.moved_blocks,
         iso_png: Arc::new(png),
@@ -570,6 +610,13 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         design_json: Some(design_json),
         blocks: Some((checked.design.blocks, after)),
     })
+}
+
+/// The robustness verdict a designer recorded in its design (`metadata.robustness`,
+/// as the offline designer does while it fits), so that it is not judged twice.
+/// Designs from a model never get here: the VLM designer judges its own.
+fn recorded_robustness(d: &blox_core::Design) -> Option<RobustnessSummary> {
+    serde_json::from_value(d.metadata.get("robustness")?.clone()).ok()
 }
 
 fn write_transcript(

@@ -1,5 +1,11 @@
-//! Selection of the best candidate: stable designs first (all designs if none is
-//! stable), then those with the top rating, then a knockout between them.
+//! Selection of the best candidate: robust designs first, else merely stable
+//! ones, else all; then those with the top rating; then a knockout between them.
+//!
+//! Robust first is the rule: a robust design (blox-equilibrium: a static margin of
+//! at least 0.2 at every step, and standing when its blocks land 1 mm off) beats a
+//! merely stable one whatever their ratings, as a stable design beats one that
+//! falls. A design that only just stands falls on a real table, and a model of the
+//! target that falls is no model of it.
 //!
 //! Knockout: contenders in index order are paired (1st vs 2nd, 3rd vs 4th, ...);
 //! with an odd count, the contender ranked first by the tie-break order below sits
@@ -8,7 +14,7 @@
 //! judgement is a vote; the design with more votes wins. When the votes are equal
 //! (the two orders disagree, or both failed) the tie-break decides, in this order:
 //! 1. higher rating (unrated ranks lowest),
-//! 2. stable before unstable,
+//! 2. robust before merely stable before unstable,
 //! 3. lower badness (the largest motion of any block in any prefix relative to the
 //!    limits: the more margin to the 10 mm / 0.1 rad limits, the better),
 //! 4. fewer blocks moved past a limit in the whole design's simulation,
@@ -22,6 +28,7 @@ use crate::ask::CallStats;
 use crate::judge::{Comparison, Judge};
 use crate::parse::Choice;
 use crate::progress::Progress;
+use crate::views::Standing;
 use blox_vlm::Transcript;
 use serde::Serialize;
 use std::cmp::Ordering;
@@ -33,10 +40,18 @@ pub struct Contender {
     pub index: usize,
     pub rating: Option<u8>,
     pub stable: bool,
+    /// Passed the robustness test (it counts only with `stable`).
+    pub robust: bool,
     pub badness: f64,
     pub moved_blocks: usize,
     /// The iso render shown in comparisons.
     pub iso_png: Arc<Vec<u8>>,
+}
+
+impl Contender {
+    pub fn standing(&self) -> Standing {
+        Standing::of(self.stable, self.robust)
+    }
 }
 
 /// The tie-break order: `Less` means `a` ranks before (is better than) `b`.
@@ -44,7 +59,7 @@ pub fn rank(a: &Contender, b: &Contender) -> Ordering {
     b.rating
         .unwrap_or(0)
         .cmp(&a.rating.unwrap_or(0))
-        .then(b.stable.cmp(&a.stable))
+        .then(b.standing().cmp(&a.standing()))
         .then(a.badness.total_cmp(&b.badness))
         .then(a.moved_blocks.cmp(&b.moved_blocks))
         .then(a.index.cmp(&b.index))
@@ -54,8 +69,9 @@ pub fn rank(a: &Contender, b: &Contender) -> Ordering {
 fn tie_break_reason(a: &Contender, b: &Contender) -> &'static str {
     if a.rating.unwrap_or(0) != b.rating.unwrap_or(0) {
         "higher rating"
-    } else if a.stable != b.stable {
-        "stable"
+    } else if a.standing() != b.standing() {
+        // "robust" or "stable": what the better one is and the other is not.
+        a.standing().max(b.standing()).name()
     } else if a.badness.total_cmp(&b.badness) != Ordering::Equal {
         "larger stability margin"
     } else if a.moved_blocks != b.moved_blocks {
@@ -100,6 +116,8 @@ pub struct Selection {
     pub considered: Vec<usize>,
     /// Whether only stable designs went on (false when none was stable).
     pub stable_only: bool,
+    /// Whether only robust designs went on (false when none was robust).
+    pub robust_only: bool,
     pub top_rating: Option<u8>,
     /// Those with the top rating: the knockout's entrants.
     pub finalists: Vec<usize>,
@@ -195,10 +213,15 @@ pub async fn select(
         return None;
     }
     let considered: Vec<usize> = contenders.iter().map(|c| c.index).collect();
-    let stable_only = contenders.iter().any(|c| c.stable);
+    // Only the best standing goes on: robust ones if any, else stable ones if any.
+    let kept = contenders
+        .iter()
+        .map(Contender::standing)
+        .max()
+        .expect("non-empty");
     let pool: Vec<Contender> = contenders
         .into_iter()
-        .filter(|c| c.stable || !stable_only)
+        .filter(|c| c.standing() == kept)
         .collect();
     let top_rating = pool.iter().filter_map(|c| c.rating).max();
     let mut alive: Vec<Contender> = pool
@@ -256,11 +279,122 @@ pub async fn select(
     }
     Some(Selection {
         considered,
-        stable_only,
+        stable_only: kept >= Standing::Stable,
+        robust_only: kept == Standing::Robust,
         top_rating,
         finalists,
         rounds,
         best: alive[0].index,
         stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::judge::{Comparison, Rating};
+    use futures::future::BoxFuture;
+    use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
+
+    /// Prefers image A, and counts the comparisons.
+    #[derive(Default)]
+    struct PrefersA(AtomicUsize);
+
+    impl Judge for PrefersA {
+        fn rate<'a>(
+            &'a self,
+            _: usize,
+            _: &'a [u8],
+            _: &'a mut Transcript,
+        ) -> BoxFuture<'a, Rating> {
+            Box::pin(async { Rating::default() })
+        }
+        fn compare<'a>(
+            &'a self,
+            _: &'a str,
+            _: &'a [u8],
+            _: &'a [u8],
+            _: &'a mut Transcript,
+        ) -> BoxFuture<'a, Comparison> {
+            self.0.fetch_add(1, AtomicOrdering::SeqCst);
+            Box::pin(async {
+                Comparison {
+                    choice: Some(Choice::A),
+                    ..Comparison::default()
+                }
+            })
+        }
+    }
+
+    fn contender(index: usize, rating: u8, stable: bool, robust: bool) -> Contender {
+        Contender {
+            index,
+            rating: Some(rating),
+            stable,
+            robust,
+            badness: 0.1,
+            moved_blocks: 0,
+            iso_png: Arc::new(vec![index as u8]),
+        }
+    }
+
+    async fn choose(contenders: Vec<Contender>, judge: &PrefersA) -> Selection {
+        select(
+            contenders,
+            judge,
+            &mut Transcript::default(),
+            &crate::progress::Silent,
+        )
+        .await
+        .expect("a selection")
+    }
+
+    /// Robust first is the rule: a robust design rated 3 beats merely stable ones
+    /// rated 5 (and an unstable one), with no comparison needed.
+    #[tokio::test]
+    async fn a_robust_design_beats_better_rated_stable_ones() {
+        let judge = PrefersA::default();
+        let sel = choose(
+            vec![
+                contender(0, 5, true, false),
+                contender(1, 3, true, true),
+                contender(2, 5, true, false),
+                contender(3, 5, false, false),
+            ],
+            &judge,
+        )
+        .await;
+        assert_eq!(sel.best, 1);
+        assert!(sel.robust_only && sel.stable_only);
+        assert_eq!((sel.top_rating, sel.finalists.clone()), (Some(3), vec![1]));
+        assert_eq!(judge.0.load(AtomicOrdering::SeqCst), 0);
+        // Without a robust one, the stable ones go on: the top-rated pair meets.
+        let judge = PrefersA::default();
+        let sel = choose(
+            vec![
+                contender(0, 5, true, false),
+                contender(2, 5, true, false),
+                contender(3, 5, false, false),
+            ],
+            &judge,
+        )
+        .await;
+        assert!(sel.stable_only && !sel.robust_only);
+        assert_eq!(sel.finalists, vec![0, 2]);
+        assert_eq!(judge.0.load(AtomicOrdering::SeqCst), 2, "both orders");
+    }
+
+    /// In the tie-break order robust comes after the rating and before the badness,
+    /// and is named as the reason.
+    #[test]
+    fn the_tie_break_names_robust() {
+        let (a, mut b) = (contender(0, 4, true, true), contender(1, 4, true, false));
+        b.badness = 0.0;
+        assert_eq!(rank(&a, &b), Ordering::Less);
+        assert_eq!(tie_break_reason(&a, &b), "robust");
+        let c = contender(2, 4, false, false);
+        assert_eq!(tie_break_reason(&b, &c), "stable");
+        let d = contender(3, 5, true, false);
+        assert_eq!(rank(&d, &a), Ordering::Less, "the rating first");
+    }
 }

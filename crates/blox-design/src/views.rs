@@ -1,9 +1,11 @@
 //! Images and physics of one design, as the pipeline needs them: PNG bytes of a
 //! view (fitted to the structure, so large designs are never cropped), the state
-//! after simulation drawn with each block's final pose (tilt included), and the
-//! stability check of every prefix with a single robustness number.
+//! after simulation drawn with each block's final pose (tilt included), the
+//! stability check of every prefix with a single "badness" number, and the
+//! robustness verdict (blox-equilibrium: static margin and jittered copies).
 
 use blox_core::{Block, Design};
+use blox_equilibrium::{RobustOptions, Robustness, check_robust};
 use blox_render::{
     Frame, Ground, HIGHLIGHT_RED, HIGHLIGHT_WHITE, OrthoOptions, Primitive, Scene, Style, View,
     render_ortho, scene_from_blocks,
@@ -12,6 +14,7 @@ use blox_sim::{
     BlockPose, PhysicsParams, StabilityReport, check_prefixes, drop_design, simulate_blocks,
 };
 use glam::DVec3;
+use serde::Serialize;
 use std::io::Cursor;
 
 /// One CPU job at a time, first come first served. Each job (a stability check, a
@@ -111,11 +114,51 @@ pub struct Checked {
     /// The iso view of the dropped design, when it was rendered with the check
     /// ([`check_and_render`]).
     pub iso_png: Option<Result<Vec<u8>, String>>,
+    /// The robustness verdict once judged ([`judge_robustness`]); `Err` when it
+    /// cannot be had (the analysis refused the input).
+    pub robustness: Option<Result<Robustness, String>>,
+}
+
+/// How well a design stands, worst first: the order in which Phase I prefers
+/// designs (a robust design over a merely stable one, that over one that falls).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Standing {
+    /// Falls in the simulation.
+    Unstable,
+    /// Stands as designed, but is not robust (or robustness is unknown).
+    Stable,
+    /// Stands, and passes the robustness test.
+    Robust,
+}
+
+impl Standing {
+    pub fn of(stable: bool, robust: bool) -> Standing {
+        match (stable, robust) {
+            (false, _) => Standing::Unstable,
+            (true, false) => Standing::Stable,
+            (true, true) => Standing::Robust,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Standing::Unstable => "unstable",
+            Standing::Stable => "stable",
+            Standing::Robust => "robust",
+        }
+    }
 }
 
 impl Checked {
     pub fn stable(&self) -> bool {
         self.report.stable
+    }
+    /// Judged and robust.
+    pub fn robust(&self) -> bool {
+        matches!(&self.robustness, Some(Ok(r)) if r.robust)
+    }
+    pub fn standing(&self) -> Standing {
+        Standing::of(self.stable(), self.robust())
     }
     /// Where every block of the first `n` ended in that prefix's simulation, so the
     /// "after simulation" views need no second simulation.
@@ -162,7 +205,14 @@ pub fn check_design(design: &Design, params: &PhysicsParams) -> Checked {
         badness,
         moved_blocks,
         iso_png: None,
+        robustness: None,
     }
+}
+
+/// Judges the robustness of a checked design (CPU work: the static analysis of
+/// every prefix and `opts.copies` jittered simulations).
+pub fn judge_robustness(c: &mut Checked, params: &PhysicsParams, opts: &RobustOptions) {
+    c.robustness = Some(check_robust(&c.design.blocks, params, opts).map_err(|e| e.to_string()));
 }
 
 /// [`check_design`] and the iso view of the dropped design, as one CPU job (the

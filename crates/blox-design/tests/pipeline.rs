@@ -155,7 +155,8 @@ async fn giraffe_run_with_faults_then_a_free_rerun() {
     // The unstable candidate got feedback and its correction was checked again.
     let fb = &c(7).feedback;
     assert_eq!(fb.len(), 1);
-    assert_eq!(fb[0].moved_block, "head");
+    assert_eq!(fb[0].reason, "unstable");
+    assert_eq!(fb[0].moved_block.as_deref(), Some("head"));
     assert_eq!(fb[0].stable_after, Some(true));
     assert!(c(7).stability.as_ref().unwrap().stable);
     let fb_req = reqs
@@ -327,11 +328,157 @@ async fn giraffe_run_with_faults_then_a_free_rerun() {
     assert_eq!(again.totals.cache_hits, again.totals.calls);
     assert_eq!(again.totals.calls, report.totals.calls);
     assert_eq!(again.best.as_ref().unwrap().candidate, 6);
+    // The same file, byte for byte (a parse and write-back would reorder metadata:
+    // `Design::from_value` removes keys with serde_json's order-disturbing remove).
     assert_eq!(
         std::fs::read_to_string(out.join("best/design.json")).unwrap(),
-        {
-            let d = Design::from_file(&out.join("candidates/6/design.json")).unwrap();
-            d.to_json_pretty()
+        std::fs::read_to_string(out.join("candidates/6/design.json")).unwrap()
+    );
+    let best_json = Design::from_file(&out.join("best/design.json")).unwrap();
+    assert_eq!(best_json.metadata["candidate"], 6);
+    assert_eq!(best_json.metadata["robustness"]["robust"], true);
+}
+
+/// A crane (a post with an arm on top) whose first design stands with a thin margin:
+/// both candidates get a "not robust" feedback round naming the arm and its margin.
+/// Candidate 0's revision is robust and replaces it; candidate 1's revision falls,
+/// so its fragile design stays. Candidate 1 is rated higher, but robust goes first.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_fragile_design_gets_feedback_and_the_robust_revision_wins() {
+    let server = ScriptServer::start(|r: &blox_vlm::testkit::Recorded| {
+        let k = r.seed().unwrap_or(0) % 1000;
+        match stage_of(r).0 {
+            Stage::Positions => blox_vlm::testkit::Reply::chat(design_answer("crane_fragile")),
+            Stage::Feedback => blox_vlm::testkit::Reply::chat(design_answer(if k == 0 {
+                "crane_robust"
+            } else {
+                "crane_falls"
+            })),
+            Stage::RateDescribe => blox_vlm::testkit::Reply::chat(
+                "{\"description\": \"a post with an arm\", \"guesses\": [\"crane\"]}",
+            ),
+            Stage::RateScore => blox_vlm::testkit::Reply::chat(format!(
+                "{{\"rating\": {}}}",
+                if k == 0 { 3 } else { 5 }
+            )),
+            Stage::Compare => blox_vlm::testkit::Reply::chat("{\"better\": \"B\"}"),
+            _ => blox_vlm::testkit::Reply::chat("A post, and an arm across its top."),
         }
+    });
+    let http = client(&server.url());
+    let vlm: Arc<dyn Vlm> = Arc::new(http);
+    let mut cfg = DesignConfig::new("crane", BlockSet::printed());
+    cfg.candidates = 2;
+    cfg.seed = SEED;
+    cfg.image_size = 96;
+    let cfg = Arc::new(cfg);
+    let setup = RunSetup {
+        designer: Arc::new(VlmDesigner::new(vlm.clone())),
+        judge: Arc::new(VlmJudge::new(vlm, cfg.clone())),
+        config: cfg,
+        progress: Arc::new(Silent),
+        endpoint: server.url(),
+        cache: CacheInfo {
+            enabled: false,
+            dir: None,
+        },
+        http: None,
+    };
+    let out = temp_dir("crane").join("run");
+    let report = run_design(setup, RunFolder::prepare(&out).unwrap())
+        .await
+        .unwrap();
+
+    // Both candidates were told the design stands but is fragile: the arm, its
+    // margin in numbers and words, which way it tips; two side views.
+    let reqs = server.requests();
+    for k in [0, 1] {
+        let fb: Vec<_> = reqs
+            .iter()
+            .filter(|r| r.seed() == Some(SEED * 1000 + k) && stage_of(r).0 == Stage::Feedback)
+            .collect();
+        assert_eq!(fb.len(), 1, "candidate {k}: one round");
+        let text = fb[0].last_text();
+        assert!(text.contains("it stands, but only just"), "{text}");
+        assert!(
+            text.contains("Block 1 (\"arm\") is the weakest: its margin is only 0.17")
+                && text.contains("a sideways push of 0.17 of its weight towards +x")
+                && text.contains("tips it over"),
+            "{text}"
+        );
+        assert!(text.contains("keeps its look"), "{text}");
+        assert_eq!(fb[0].last_images().len(), 2, "the two side views");
+        assert_eq!(fb[0].message_count(), 2, "a fresh conversation");
+        let rec = &report.candidates[k as usize].feedback;
+        assert_eq!(rec.len(), 1);
+        assert_eq!(rec[0].reason, "not robust");
+        assert_eq!(rec[0].added_block, "arm");
+        let weak = rec[0].weak.as_ref().expect("the weak block is recorded");
+        assert_eq!((weak.index, weak.name.as_str()), (1, "arm"));
+        assert!((weak.margin - 0.172).abs() < 0.01, "{}", weak.margin);
+        assert_eq!(weak.towards.as_deref(), Some("+x"));
+        assert!(rec[0].jitter.is_none(), "the jittered copies all stood");
+        assert_eq!(rec[0].images, ["feedback-1-x.png", "feedback-1-y.png"]);
+    }
+
+    // Candidate 0: the revision is robust and replaced the design.
+    let c0 = &report.candidates[0];
+    assert_eq!(c0.feedback[0].outcome, "corrected");
+    assert_eq!(
+        (c0.feedback[0].stable_after, c0.feedback[0].robust_after),
+        (Some(true), Some(true))
+    );
+    assert!(c0.robustness.as_ref().unwrap().robust);
+    // Candidate 1: the revision falls, so the fragile design that stands is kept.
+    let c1 = &report.candidates[1];
+    assert_eq!(c1.feedback[0].stable_after, Some(false));
+    assert!(
+        c1.feedback[0]
+            .outcome
+            .contains("previous design kept: the revision is unstable where the design was stable"),
+        "{}",
+        c1.feedback[0].outcome
+    );
+    assert!(c1.stability.as_ref().unwrap().stable);
+    let r1 = c1.robustness.as_ref().unwrap();
+    assert!(!r1.robust);
+    assert_eq!(r1.first_fragile_prefix, Some(2));
+    assert_eq!(r1.first_fragile_block_name.as_deref(), Some("arm"));
+    assert_eq!(r1.test.seed, SEED, "the run's seed jitters the copies");
+
+    // Robust first: candidate 0 (rated 3) over candidate 1 (rated 5), no knockout.
+    let sel = report.selection.as_ref().unwrap();
+    assert!(sel.robust_only);
+    assert_eq!(sel.finalists, vec![0]);
+    let best = report.best.as_ref().unwrap();
+    assert_eq!(best.candidate, 0);
+    assert!(best.robustness.as_ref().unwrap().robust);
+    assert_eq!(report.totals.robust_candidates, 1);
+
+    // The design files carry the verdict; the best is the robust revision.
+    let meta = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(p)).unwrap()).unwrap()
+    };
+    let b = meta("best/design.json");
+    assert_eq!(b["robustness"]["robust"], true);
+    assert_eq!(b["robustness"]["least_static_margin"], 0.25);
+    assert_eq!(b["blocks"][1]["position"]["x"], 0.0, "the revision");
+    let d1 = meta("candidates/1/design.json");
+    assert_eq!(d1["robustness"]["robust"], false);
+    assert_eq!(d1["robustness"]["first_fragile_prefix"], 2);
+    assert_eq!(d1["robustness"]["least_margin_block_name"], "arm");
+    assert_eq!(
+        d1["blocks"][1]["position"]["x"], 8.0,
+        "the fragile design, kept"
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("only robust ones kept"), "{md}");
+    assert!(
+        md.contains("**Best: candidate 0** (2 blocks, stable, robust (least margin 0.25"),
+        "{md}"
+    );
+    assert!(
+        md.contains("- candidate 0, round 1 (not robust): corrected; the revision is robust\n- candidate 1, round 1 (not robust): previous design kept: the revision is unstable"),
+        "{md}"
     );
 }

@@ -20,7 +20,8 @@
 //!   close to tipping towards +x (margin 0.04)").
 //! - [`robust`]: [`check_robust`]: the robustness verdict per prefix: a static
 //!   margin of at least 0.2 and the dynamic check holding for seeded jittered
-//!   copies (1 mm, 1 degree).
+//!   copies (1 mm, 1 degree); [`Robustness::summary`], its short form in design
+//!   files.
 //! - [`weakspots`]: the weak-spot map: an iso render with blocks coloured by margin
 //!   and a colour bar.
 //!
@@ -64,5 +65,7 @@ pub use analysis::{
 pub use contact::{Contact, Support, contacts};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};
 pub use model::{FrictionModel, SolveStatus};
-pub use robust::{PrefixRobustness, RobustOptions, Robustness, check_robust, jittered};
+pub use robust::{
+    PrefixRobustness, RobustOptions, Robustness, RobustnessSummary, check_robust, jittered,
+};
 pub use weakspots::{margin_color, weak_spot_colors, weak_spot_frame};

@@ -6,7 +6,9 @@
 //! seeded copies. A design that is only exactly stable falls in another simulator
 //! or on a real table; one that is robust does not.
 
-use crate::analysis::{EquilibriumError, EquilibriumOptions, MarginScope, check_equilibrium};
+use crate::analysis::{
+    Direction, EquilibriumError, EquilibriumOptions, LimitMode, MarginScope, check_equilibrium,
+};
 use blox_core::Block;
 use blox_sim::{PhysicsParams, check_prefixes, drop_blocks};
 use rayon::prelude::*;
@@ -49,6 +51,9 @@ pub struct PrefixRobustness {
     /// prefix is not in equilibrium, or the solver failed).
     pub margin: Option<f64>,
     pub weakest_block: Option<usize>,
+    /// Which way a push tips (or slides) the weakest block, and which of the two.
+    pub weak_direction: Option<Direction>,
+    pub weak_mode: Option<LimitMode>,
     /// Jittered copies in which this prefix stood in the dynamic check.
     pub jitter_stood: u32,
     pub robust: bool,
@@ -66,6 +71,43 @@ pub struct Robustness {
     pub least_margin_block: Option<usize>,
     pub prefixes: Vec<PrefixRobustness>,
     pub options: RobustOptions,
+}
+
+/// The verdict in short, as a design file records it (`metadata.robustness` of
+/// design.json, for every designer): robust or not, the least static margin and
+/// where, the first fragile prefix, and the test (margin threshold, jitter, copies,
+/// seed). Block indices are 0-based, prefixes 1-based sizes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustnessSummary {
+    pub robust: bool,
+    /// Rounded to 4 decimals.
+    pub least_static_margin: Option<f64>,
+    pub least_margin_prefix: Option<usize>,
+    pub least_margin_block: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub least_margin_block_name: Option<String>,
+    pub first_fragile_prefix: Option<usize>,
+    /// The block added at the first fragile prefix.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_fragile_block_name: Option<String>,
+    pub test: RobustOptions,
+}
+
+impl Robustness {
+    /// The short form; `blocks` (the design judged) name the blocks.
+    pub fn summary(&self, blocks: &[Block]) -> RobustnessSummary {
+        let name = |i: Option<usize>| i.and_then(|i| blocks.get(i)).map(|b| b.name.clone());
+        RobustnessSummary {
+            robust: self.robust,
+            least_static_margin: self.least_margin.map(|m| (m * 1e4).round() / 1e4),
+            least_margin_prefix: self.least_margin_prefix,
+            least_margin_block: self.least_margin_block,
+            least_margin_block_name: name(self.least_margin_block),
+            first_fragile_prefix: self.first_fragile,
+            first_fragile_block_name: name(self.first_fragile.and_then(|n| n.checked_sub(1))),
+            test: self.options.clone(),
+        }
+    }
 }
 
 /// A copy of `blocks` with every block shifted by `mm` in a random direction and
@@ -127,11 +169,18 @@ pub fn check_robust(
             let stable = p.feasible == Some(true);
             let margin = if stable { p.min_margin } else { None };
             let jitter_stood = copies.iter().filter(|c| c[k]).count() as u32;
+            let weakest = p.weakest_block.and_then(|b| {
+                p.margins
+                    .as_ref()
+                    .and_then(|ms| ms.iter().find(|m| m.index == b))
+            });
             PrefixRobustness {
                 n: p.n,
                 stable,
                 margin,
                 weakest_block: p.weakest_block,
+                weak_direction: weakest.and_then(|m| m.weak_direction.clone()),
+                weak_mode: weakest.map(|m| m.mode),
                 jitter_stood,
                 robust: stable
                     && margin.is_some_and(|m| m >= opts.min_margin - 1e-9)
@@ -191,6 +240,29 @@ mod tests {
         assert_eq!(r.first_fragile, Some(2));
         assert!(r.prefixes[1].stable && r.prefixes[1].margin.unwrap() < 0.1);
         assert_eq!(r.least_margin_block, Some(1));
+        // The post tips over the plate's edge at +x.
+        assert_eq!(r.prefixes[1].weak_mode, Some(LimitMode::Tipping));
+        assert_eq!(r.prefixes[1].weak_direction.as_ref().unwrap().name, "+x");
+        let s = r.summary(&edge);
+        assert_eq!(s.first_fragile_block_name.as_deref(), Some("post"));
+        assert_eq!(s.least_margin_block_name.as_deref(), Some("post"));
+        assert_eq!(
+            s.least_static_margin,
+            r.least_margin.map(|m| (m * 1e4).round() / 1e4)
+        );
+    }
+
+    /// The summary has the shape design.json has always had (old files still read).
+    #[test]
+    fn the_summary_round_trips_and_reads_files_without_names() {
+        let old = serde_json::json!({
+            "robust": true, "least_static_margin": 0.25, "least_margin_prefix": 5,
+            "least_margin_block": 4, "first_fragile_prefix": null,
+            "test": RobustOptions::default(),
+        });
+        let s: RobustnessSummary = serde_json::from_value(old.clone()).unwrap();
+        assert_eq!(s.least_margin_block_name, None);
+        assert_eq!(serde_json::to_value(&s).unwrap(), old);
     }
 
     #[test]

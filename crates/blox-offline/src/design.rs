@@ -179,26 +179,13 @@ pub fn design_of(fit: &Fit, sil: &Silhouette, set: &BlockSet, name: &str, look: 
     );
     metadata.insert("colors".into(), Value::String(look.source(sil)));
     if let Some(r) = &fit.robustness {
-        metadata.insert("robustness".into(), robustness_summary(r));
+        metadata.insert("robustness".into(), json!(r.summary(&blocks)));
     }
     Design {
         name: Some(name.to_owned()),
         blocks,
         metadata,
     }
-}
-
-/// The robustness verdict in short, for design.json: robust or not, the least
-/// static margin and where, and the test (margin threshold, jitter, copies, seed).
-pub fn robustness_summary(r: &blox_equilibrium::Robustness) -> Value {
-    json!({
-        "robust": r.robust,
-        "least_static_margin": r.least_margin.map(round4),
-        "least_margin_prefix": r.least_margin_prefix,
-        "least_margin_block": r.least_margin_block,
-        "first_fragile_prefix": r.first_fragile,
-        "test": r.options,
-    })
 }
 
 pub fn round4(x: f64) -> f64 {
