@@ -914,7 +914,10 @@ pub fn fit(sil: &Silhouette, set: &BlockSet, opts: &FitOptions) -> Result<Fit, F
         seed: opts.seed,
         ..RobustOptions::default()
     };
-    let mut best: Option<(Vec<Piece>, usize, f64, usize, Option<Robustness>)> = None;
+    // (pieces, scale, score, blocks removed by the repair, robustness) of the best
+    // chain so far.
+    type Best = (Vec<Piece>, usize, f64, usize, Option<Robustness>);
+    let mut best: Option<Best> = None;
     for c in order.iter().take(3) {
         let t = &targets[c.scale];
         let p = Problem::new(t, symmetric, &kinds, &counts, opts);

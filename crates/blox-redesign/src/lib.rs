@@ -4,8 +4,12 @@
 //! - [`redesign()`]: the paper's perturbation-based redesign. Each block is checked
 //!   against three criteria: (1) closer than the collision threshold to a block it
 //!   overlaps along gravity, (2) in collision, (3) unstable at a nearby sampled point
-//!   (8 points on each of 10 circles, radii 1-15 mm). A flagged block moves to the mean
-//!   of its stable, collision-free samples. Moves are applied only when the whole
+//!   (8 points on each of 10 circles, radii 1-15 mm); beyond the paper, on by default,
+//!   (4) its own static margin below 0.2 ([`RedesignParams::min_margin`]; 0 gives the
+//!   paper's three, [`RedesignParams::paper`]). A flagged block moves to the mean
+//!   of its stable, collision-free samples (those with margin, when there are any).
+//!   The result is checked with the robustness verdict of blox-equilibrium and the
+//!   report names the blocks that are still not robust. Moves are applied only when the whole
 //!   design still stands at every step; probing never moves anything. The result is a
 //!   [`Redesign`]: the new [`blox_core::Design`] and a [`RedesignReport`] (per block:
 //!   visits, criteria fired on each visit, move, final status; before/after stability).
@@ -63,7 +67,8 @@ pub use params::{
 };
 pub use probe::ProbeStats;
 pub use redesign::{
-    BlockRedesign, BlockStatus, Criterion, Neighbour, Outcome, Progress, Redesign, RedesignReport,
-    SampleCounts, StabilitySummary, VisitRecord, redesign, redesign_with_progress,
+    BlockRedesign, BlockStatus, Criterion, Neighbour, NotRobust, Outcome, Progress, Redesign,
+    RedesignReport, SampleCounts, StabilitySummary, VisitRecord, fragile_blocks, redesign,
+    redesign_with_progress,
 };
 pub use robustness::{BlockRobustness, PlacementRecord, RobustnessReport, TrialRecord, robustness};

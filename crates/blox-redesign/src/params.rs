@@ -1,6 +1,7 @@
 //! Parameters of the redesign and of the robustness trials, with the paper's defaults,
 //! and their validation (a bad value is reported, never a panic).
 
+use blox_equilibrium::RobustOptions;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -73,10 +74,20 @@ pub struct RedesignParams {
     /// in its own prefix), so the move leans towards positions farther from
     /// tipping or sliding. Costs one margin (9 small programs) per good sample.
     pub margin_weighted_mean: bool,
-    /// Beyond the paper, 0 (off) by default: leave out of the mean the good samples
-    /// whose margin is below this load factor. When no good sample reaches it, all
-    /// of them are used (the paper's rule), so it never blocks a fix.
+    /// Beyond the paper, 0.2 by default (0 turns it off: the paper's three criteria):
+    /// a block whose own static margin where it stands, in its prefix, is below this
+    /// load factor is flagged (criterion 4, [`crate::Criterion::LowMargin`]), and the
+    /// good samples below it are left out of the mean. When no good sample reaches
+    /// it, a block flagged only for its margin stays, and one flagged for another
+    /// criterion too moves to the mean of all good samples (the paper's rule), so it
+    /// never blocks a fix. Why 0.2: a block with less stands exactly and still falls
+    /// in PyBullet or on a table (the kettle of ../shared/fixtures/vlm-designs:
+    /// side bars at 0.178 creep in PyBullet, at 0.2 they stand; docs/redesign.md).
     pub min_margin: f64,
+    /// The robustness verdict the design is checked with before and after
+    /// ([`blox_equilibrium::check_robust`]: margin and seeded jittered copies); the
+    /// report names the blocks the redesign could not make robust. `None`: no check.
+    pub robust_check: Option<RobustOptions>,
 }
 
 impl Default for RedesignParams {
@@ -94,7 +105,8 @@ impl Default for RedesignParams {
             probe: ProbeMode::Settle,
             ray_inference: true,
             margin_weighted_mean: false,
-            min_margin: 0.0,
+            min_margin: 0.2,
+            robust_check: Some(RobustOptions::default()),
         }
     }
 }
@@ -167,7 +179,27 @@ impl RedesignParams {
                 self.min_margin
             ));
         }
+        if let Some(r) = &self.robust_check {
+            positive(&mut p, "robust_check.min_margin", r.min_margin, true);
+            positive(&mut p, "robust_check.jitter_mm", r.jitter_mm, true);
+            positive(&mut p, "robust_check.jitter_deg", r.jitter_deg, true);
+            if !(1..=100).contains(&r.copies) {
+                p.push(format!(
+                    "robust_check.copies must be 1..=100, got {}",
+                    r.copies
+                ));
+            }
+        }
         ParamError::check(p)
+    }
+
+    /// The paper's redesign: its three criteria, no margin and no robustness check.
+    pub fn paper() -> RedesignParams {
+        RedesignParams {
+            min_margin: 0.0,
+            robust_check: None,
+            ..RedesignParams::default()
+        }
     }
 }
 

@@ -27,6 +27,7 @@ use crate::params::ProbeMode;
 use crate::params::{ParamError, RedesignParams, validate_blocks};
 use crate::probe::{Contacts, Probe, ProbeStats, Prober, component, verdict};
 use blox_core::{Block, Design};
+use blox_equilibrium::{Robustness, check_robust};
 use blox_sim::query::{COLLISION_TOLERANCE_MM, aabb_gap_mm, overlap_vertically, surface_distance};
 use blox_sim::{PhysicsParams, check_prefixes, drop_blocks, land};
 use rayon::prelude::*;
@@ -42,6 +43,10 @@ pub enum Criterion {
     InCollision,
     /// (3) Unstable (or unsupported) at some sampled point nearby.
     UnstableNearby,
+    /// (4, beyond the paper) Its own static margin where it stands is below
+    /// [`RedesignParams::min_margin`]: it stands, but a small push or a slightly
+    /// different simulator tips or slides it.
+    LowMargin,
 }
 
 /// Another block involved in a criterion.
@@ -108,6 +113,10 @@ pub struct VisitRecord {
     pub visit: u32,
     /// Which criteria fired.
     pub fired: Vec<Criterion>,
+    /// The block's own static margin where it stood at this visit (when
+    /// [`RedesignParams::min_margin`] is on; `None` also when it is not in
+    /// equilibrium there).
+    pub margin: Option<f64>,
     pub too_close: Vec<Neighbour>,
     pub in_collision: Vec<Neighbour>,
     pub samples: SampleCounts,
@@ -191,6 +200,74 @@ pub struct RedesignReport {
     /// The result failed the full check after moves checked with the early-exit
     /// verdict, and was redone with the paper's verdict for every move.
     pub exact_rerun: bool,
+    /// The robustness verdict before and after ([`RedesignParams::robust_check`]),
+    /// and the blocks the redesign could not make robust (empty when robust).
+    pub robustness_before: Option<Robustness>,
+    pub robustness_after: Option<Robustness>,
+    pub not_robust: Vec<NotRobust>,
+}
+
+/// A block the redesign could not make robust, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct NotRobust {
+    pub index: usize,
+    pub name: String,
+    /// The first prefix (1-based size) where it is the problem.
+    pub prefix: usize,
+    /// The prefix's least margin (`None`: not in equilibrium as designed), when this
+    /// block has it.
+    pub margin: Option<f64>,
+    /// Jittered copies of that prefix that fell.
+    pub jittered_fell: u32,
+    pub reason: String,
+}
+
+/// The blocks behind the fragile prefixes of a robustness verdict: the weakest block
+/// of a prefix whose margin is short, the block added at a prefix whose jittered
+/// copies fell; each block once, at its first prefix.
+pub fn fragile_blocks(blocks: &[Block], r: &Robustness) -> Vec<NotRobust> {
+    let o = &r.options;
+    let mut out: Vec<NotRobust> = Vec::new();
+    let mut add = |i: usize, prefix: usize, margin, fell, reason: String| {
+        if i < blocks.len() && !out.iter().any(|x| x.index == i) {
+            out.push(NotRobust {
+                index: i,
+                name: blocks[i].name.clone(),
+                prefix,
+                margin,
+                jittered_fell: fell,
+                reason,
+            });
+        }
+    };
+    for p in r.prefixes.iter().filter(|p| !p.robust) {
+        let fell = o.copies.saturating_sub(p.jitter_stood);
+        let short = p.margin.is_none_or(|m| m < o.min_margin - 1e-9);
+        if short {
+            let i = p.weakest_block.unwrap_or(p.n - 1);
+            let why = match p.margin {
+                Some(m) => format!(
+                    "static margin {m:.3} below {} in the first {} blocks",
+                    o.min_margin, p.n
+                ),
+                None => format!("not in equilibrium in the first {} blocks", p.n),
+            };
+            add(i, p.n, p.margin, fell, why);
+        }
+        if fell > 0 {
+            add(
+                p.n - 1,
+                p.n,
+                p.margin,
+                fell,
+                format!(
+                    "the first {} blocks fell in {fell} of {} copies placed {} mm / {} deg off",
+                    p.n, o.copies, o.jitter_mm, o.jitter_deg
+                ),
+            );
+        }
+    }
+    out
 }
 
 /// A redesigned design (form (b) when written: z and type included) and its report.
@@ -301,6 +378,24 @@ pub fn redesign_with_progress(
             v.iter().sum::<f64>() / v.len() as f64
         }
     };
+    let verdict_of = |b: &[Block]| {
+        params
+            .robust_check
+            .as_ref()
+            .and_then(|o| check_robust(b, physics, o).ok())
+    };
+    let (robustness_before, robustness_after) = if params.robust_check.is_none() {
+        (None, None)
+    } else if moves.iter().all(|&m| m == 0.0) && blocks == original {
+        let r = verdict_of(&blocks);
+        (r.clone(), r)
+    } else {
+        rayon::join(|| verdict_of(&original), || verdict_of(&blocks))
+    };
+    let not_robust = robustness_after
+        .as_ref()
+        .map(|r| fragile_blocks(&blocks, r))
+        .unwrap_or_default();
     let report = RedesignReport {
         name: design.name.clone(),
         params: params.clone(),
@@ -319,6 +414,9 @@ pub fn redesign_with_progress(
         after,
         probes: prober.stats,
         exact_rerun,
+        robustness_before,
+        robustness_after,
+        not_robust,
     };
     let out = Design {
         name: design.name.clone(),
@@ -521,6 +619,20 @@ fn neighbours(
     (close, hit)
 }
 
+/// The least surface distance (mm) from block `i` moved to `at` to a block beside it
+/// (overlapping along gravity) within `threshold`; `threshold` when there is none.
+fn side_gap(blocks: &[Block], i: usize, b: &Block, at: [f64; 2], threshold: f64) -> f64 {
+    let mut s = b.clone();
+    s.position.x = at[0];
+    s.position.y = at[1];
+    blocks
+        .iter()
+        .enumerate()
+        .filter(|&(j, o)| j != i && aabb_gap_mm(&s, o) < threshold && overlap_vertically(&s, o))
+        .map(|(_, o)| surface_distance(&s, o))
+        .fold(threshold, f64::min)
+}
+
 /// How a sample `b` of block `i` sits among the other blocks.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Clash {
@@ -644,6 +756,7 @@ fn visit_block(
         ..Default::default()
     };
     let m = params.samples_per_circle as usize;
+    let margin = own_margin(blocks, i, params, &prober.physics);
     // Samples with their ray (angle index) and ring (radius index).
     let (mut clear, mut close): (Vec<Sample>, Vec<Sample>) = (Vec::new(), Vec::new());
     for (idx, &(dx, dy)) in offsets.iter().enumerate() {
@@ -672,6 +785,7 @@ fn visit_block(
             }
         }
     }
+    let physics = prober.physics.clone();
     let mut probe = |samples: &[Sample], counts: &mut SampleCounts| -> Vec<[f64; 2]> {
         let (verdicts, inferred) =
             ray_verdicts(prober, fixed, &contacts, i, samples, params.ray_inference);
@@ -687,9 +801,11 @@ fn visit_block(
         good
     };
     let mut good = probe(&clear, &mut counts);
+    let low_margin = params.min_margin > 0.0 && margin.is_none_or(|m| m < params.min_margin);
     let flagged = !too_close.is_empty()
         || !in_collision.is_empty()
-        || counts.unstable + counts.unsupported > 0;
+        || counts.unstable + counts.unsupported > 0
+        || low_margin;
     if flagged && good.is_empty() && !close.is_empty() {
         good = probe(&close, &mut counts);
         counts.relaxed = true;
@@ -704,10 +820,14 @@ fn visit_block(
     if counts.unstable + counts.unsupported > 0 {
         fired.push(Criterion::UnstableNearby);
     }
+    if low_margin {
+        fired.push(Criterion::LowMargin);
+    }
     let record = |outcome, samples: SampleCounts| VisitRecord {
         pass,
         visit,
         fired: fired.clone(),
+        margin,
         too_close: too_close.clone(),
         in_collision: in_collision.clone(),
         samples,
@@ -721,24 +841,74 @@ fn visit_block(
     }
     // The paper's plain mean, unless the (optional) margin preference weights or
     // filters the good samples.
-    let weights = sample_weights(fixed, b, i, &good, params, &prober.physics, &mut counts);
-    let k: f64 = weights.iter().sum();
-    let mx = round_to(
-        good.iter()
-            .zip(&weights)
-            .map(|(p, w)| w * p[0])
-            .sum::<f64>()
-            / k,
-        params.round_mm,
-    );
-    let my = round_to(
-        good.iter()
-            .zip(&weights)
-            .map(|(p, w)| w * p[1])
-            .sum::<f64>()
-            / k,
-        params.round_mm,
-    );
+    // The margin filter only where the margin is the problem: elsewhere the paper's
+    // mean (a firm block flagged as unstable nearby keeps its symmetric mean and
+    // does not drift towards the firmest side visit after visit), unless that mean
+    // would lower the block's margin below the threshold (or below what it has):
+    // then the mean of the samples that keep it. When no clear sample keeps it, the
+    // samples merely out of collision are tried too: a gap widened a little beats a
+    // block moved to the edge of its support (the lobes of an apple on a base too
+    // small for them).
+    let filter = if low_margin { params.min_margin } else { 0.0 };
+    let floor = params.min_margin.min(margin.unwrap_or(0.0));
+    let margin_at = |t: [f64; 2]| {
+        let mut moved = blocks[..=i].to_vec();
+        moved[i].position.x = t[0];
+        moved[i].position.y = t[1];
+        moved[i].position.z = Some(land(fixed, &moved[i]).z);
+        own_margin(&moved, i, params, &physics).unwrap_or(0.0)
+    };
+    let choose = |good: &[[f64; 2]], counts: &mut SampleCounts| -> Option<[f64; 2]> {
+        let (mut w, reached) = sample_weights(
+            fixed,
+            b,
+            good,
+            params.margin_weighted_mean,
+            filter,
+            &physics,
+            counts,
+        );
+        if counts.relaxed || (floor > 0.0 && fired.contains(&Criterion::TooClose)) {
+            // Where the gap cannot open at once (every sample too close, or the
+            // margin in the way), the wider gap counts for more, so it opens
+            // visit by visit as far as the margin allows.
+            for (wk, p) in w.iter_mut().zip(good) {
+                *wk *= side_gap(blocks, i, b, *p, params.threshold_mm).max(0.05);
+            }
+        }
+        if low_margin && !reached {
+            // The mean of positions no firmer than this one fixes nothing.
+            return None;
+        }
+        let t = weighted_mean(good, &w, params.round_mm);
+        if params.min_margin > 0.0 && !low_margin && margin_at(t) < floor - 1e-6 {
+            let (w, reached) = sample_weights(
+                fixed,
+                b,
+                good,
+                params.margin_weighted_mean,
+                floor,
+                &physics,
+                counts,
+            );
+            return reached.then(|| weighted_mean(good, &w, params.round_mm));
+        }
+        Some(t)
+    };
+    let target = match choose(&good, &mut counts) {
+        Some(t) => t,
+        None if !counts.relaxed && !close.is_empty() => {
+            let more = probe(&close, &mut counts);
+            counts.relaxed = true;
+            good.extend(more);
+            match choose(&good, &mut counts) {
+                Some(t) => t,
+                None => return (record(Outcome::NoGoodSample, counts), None),
+            }
+        }
+        None => return (record(Outcome::NoGoodSample, counts), None),
+    };
+    let [mx, my] = target;
     let from = [b.position.x, b.position.y];
     let dist = (mx - from[0]).hypot(my - from[1]);
     if dist < params.min_move_mm || (mx == from[0] && my == from[1]) {
@@ -752,6 +922,7 @@ fn visit_block(
         blocks,
         i,
         to,
+        margin,
         params,
         &prober.physics,
         baseline,
@@ -777,21 +948,22 @@ fn visit_block(
 
 /// Weights of the good samples in the mean: all 1 (the paper), or, with the
 /// margin preference of [`RedesignParams`], each sample's static-equilibrium margin
-/// (block `i` dropped at the sample onto `fixed`, its own prefix), samples below
-/// `min_margin` at 0 unless none reaches it. Falls back to equal weights when every
-/// margin is 0 or unknown.
+/// (the block dropped at the sample onto `fixed`, its own prefix), samples below
+/// `min_margin` (here: [`RedesignParams::min_margin`] where criterion 4 fired) at 0
+/// unless none reaches it. Falls back to equal weights when every
+/// margin is 0 or unknown. Also whether some sample reached `min_margin`.
 fn sample_weights(
     fixed: &[Block],
     b: &Block,
-    i: usize,
     good: &[[f64; 2]],
-    params: &RedesignParams,
+    weighted: bool,
+    min_margin: f64,
     physics: &PhysicsParams,
     counts: &mut SampleCounts,
-) -> Vec<f64> {
+) -> (Vec<f64>, bool) {
     let equal = vec![1.0; good.len()];
-    if !params.margin_weighted_mean && params.min_margin <= 0.0 {
-        return equal;
+    if !weighted && min_margin <= 0.0 {
+        return (equal, true);
     }
     let opts = blox_equilibrium::EquilibriumOptions::default();
     let margins: Vec<f64> = good
@@ -803,38 +975,70 @@ fn sample_weights(
             s.position.z = Some(land(fixed, &s).z);
             let mut blocks = fixed.to_vec();
             blocks.push(s);
-            blox_equilibrium::block_margin(&blocks, i, physics, &opts)
+            blox_equilibrium::block_margin(&blocks, fixed.len(), physics, &opts)
                 .ok()
                 .and_then(|m| m.margin)
                 .unwrap_or(0.0)
         })
         .collect();
-    let mut w: Vec<f64> = if params.margin_weighted_mean {
+    let mut w: Vec<f64> = if weighted {
         margins.clone()
     } else {
         equal.clone()
     };
-    if params.min_margin > 0.0 && margins.iter().any(|&m| m >= params.min_margin) {
+    let reached = min_margin <= 0.0 || margins.iter().any(|&m| m >= min_margin);
+    if min_margin > 0.0 && reached {
         for (wk, &m) in w.iter_mut().zip(&margins) {
-            if m < params.min_margin {
+            if m < min_margin {
                 *wk = 0.0;
                 counts.below_min_margin += 1;
             }
         }
     }
     if w.iter().sum::<f64>() > 0.0 {
-        w
+        (w, reached)
     } else {
-        equal
+        (equal, reached)
     }
 }
 
+/// The weighted mean of sampled positions, rounded to `round_mm`.
+fn weighted_mean(good: &[[f64; 2]], weights: &[f64], round_mm: f64) -> [f64; 2] {
+    let k: f64 = weights.iter().sum();
+    let axis = |a: usize| {
+        let v = good.iter().zip(weights).map(|(p, w)| w * p[a]).sum::<f64>() / k;
+        round_to(v, round_mm)
+    };
+    [axis(0), axis(1)]
+}
+
+/// Block `i`'s own static margin where it stands, in its prefix; `None` when the
+/// margin is off or the block is not in equilibrium there.
+fn own_margin(
+    blocks: &[Block],
+    i: usize,
+    params: &RedesignParams,
+    physics: &PhysicsParams,
+) -> Option<f64> {
+    if params.min_margin <= 0.0 {
+        return None;
+    }
+    let opts = blox_equilibrium::EquilibriumOptions::default();
+    blox_equilibrium::block_margin(&blocks[..=i], i, physics, &opts)
+        .ok()
+        .and_then(|m| m.margin)
+}
+
 /// The design with block `i` at `to` and every later block re-dropped, if it keeps
-/// every height, collides nowhere and every prefix that stood still stands.
+/// every height, collides nowhere, does not lower the block's own margin below
+/// [`RedesignParams::min_margin`] (or below what it had, when it had less), and every
+/// prefix that stood still stands.
+#[allow(clippy::too_many_arguments)]
 fn try_move(
     blocks: &[Block],
     i: usize,
     to: [f64; 2],
+    margin: Option<f64>,
     params: &RedesignParams,
     physics: &PhysicsParams,
     baseline: &[bool],
@@ -861,6 +1065,19 @@ fn try_move(
             "it would collide with block {} ({:?}), {:.2} mm deep",
             h.index, h.name, -h.distance_mm
         ));
+    }
+    if params.min_margin > 0.0 {
+        // A gap widened at the cost of the block's footing trades one risk for a
+        // worse one: a block closer to tipping falls in other simulators and on a
+        // table (the apple's lobes of ../shared/fixtures/vlm-designs).
+        let floor = params.min_margin.min(margin.unwrap_or(0.0));
+        let now = own_margin(&nb, i, params, physics).unwrap_or(0.0);
+        if now < floor - 1e-6 {
+            return Err(format!(
+                "its static margin would drop from {:.3} to {now:.3}",
+                margin.unwrap_or(0.0)
+            ));
+        }
     }
     // find_first: the same prefix is named whatever the thread timing.
     let fail = (i + 1..=nb.len())

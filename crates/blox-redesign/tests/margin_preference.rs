@@ -1,6 +1,7 @@
-//! The optional margin preference of the redesign (issue 10): off by default, so the
-//! paper's behaviour is unchanged; when on, moves lean towards sampled positions with
-//! a larger static-equilibrium margin.
+//! The margin options of the redesign: the margin-weighted mean (issue 10, off by
+//! default) leans moves towards sampled positions with a larger static-equilibrium
+//! margin; the margin criterion (issue 20, on by default at 0.2) and the robustness
+//! check are off in the paper's form, [`RedesignParams::paper`].
 
 use blox_core::Design;
 use blox_equilibrium::{EquilibriumOptions, MarginScope, check_equilibrium};
@@ -28,12 +29,18 @@ fn margins(d: &Design) -> Vec<f64> {
 }
 
 #[test]
-fn off_by_default() {
+fn defaults_and_the_paper_form() {
     let p = RedesignParams::default();
     assert!(!p.margin_weighted_mean);
-    assert_eq!(p.min_margin, 0.0);
+    assert_eq!(p.min_margin, 0.2);
+    assert!(p.robust_check.is_some());
     let j: RedesignParams = serde_json::from_str("{}").unwrap();
     assert_eq!(j, p);
+    let paper = RedesignParams::paper();
+    assert_eq!(
+        (paper.min_margin, paper.robust_check.is_none()),
+        (0.0, true)
+    );
     let bad = RedesignParams {
         min_margin: 2.0,
         ..Default::default()
@@ -47,10 +54,10 @@ fn weighting_by_margin_moves_the_offset_cube_towards_safety() {
     // moves it inwards; weighting by margin moves it further in.
     let d = fixture("tight_tower_offsets.json");
     let physics = PhysicsParams::default();
-    let plain = redesign(&d, &RedesignParams::default(), &physics).unwrap();
+    let plain = redesign(&d, &RedesignParams::paper(), &physics).unwrap();
     let weighted_params = RedesignParams {
         margin_weighted_mean: true,
-        ..Default::default()
+        ..RedesignParams::paper()
     };
     let weighted = redesign(&d, &weighted_params, &physics).unwrap();
     assert!(weighted.report.after.stable);
@@ -72,7 +79,7 @@ fn weighting_by_margin_moves_the_offset_cube_towards_safety() {
     // A minimum margin that some good sample reaches also leaves out the weak ones.
     let strict = RedesignParams {
         min_margin: 0.2,
-        ..Default::default()
+        ..RedesignParams::paper()
     };
     let s = redesign(&d, &strict, &physics).unwrap();
     let left_out: u32 = s

@@ -149,9 +149,15 @@ fn stacked_blocks_are_not_too_close() {
 #[test]
 fn an_edge_block_fires_criterion_three_and_moves_inwards() {
     let d = load("redesign/tight_edge_cubes.json");
-    let r = redesign(&d, &RedesignParams::default(), &physics()).unwrap();
+    let r = redesign(&d, &RedesignParams::paper(), &physics()).unwrap();
     let cube = &r.report.blocks[1];
     assert_eq!(cube.records[0].fired, vec![Criterion::UnstableNearby]);
+    // By default its thin margin fires criterion 4 as well.
+    let ours = redesign(&d, &RedesignParams::default(), &physics()).unwrap();
+    assert_eq!(
+        ours.report.blocks[1].records[0].fired,
+        vec![Criterion::UnstableNearby, Criterion::LowMargin]
+    );
     let s = cube.records[0].samples;
     assert!(s.unstable > 0 && s.stable > 0, "{s:?}");
     assert_eq!(s.total, 80);

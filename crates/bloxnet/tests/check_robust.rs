@@ -78,3 +78,45 @@ fn bad_robustness_numbers_are_usage_errors() {
     let o = run(&["check", s(&f), "--copies", "3"]);
     assert_eq!(o.code, 2, "--copies needs --robust: {}", o.stderr);
 }
+
+#[test]
+fn redesign_names_what_it_could_not_make_robust_and_require_robust_fails_on_it() {
+    let dir = support::tmp_dir("redesign-robust");
+    let out = dir.join("crown.json");
+    let f = fixture("vlm/crown.json");
+    let o = run(&["redesign", s(&f), "-o", s(&out)]);
+    assert_eq!(o.code, 0, "stands: {}", o.stderr);
+    assert!(
+        o.stdout
+            .contains("could not make block 4 (\"back-left point\") robust: static margin"),
+        "{}",
+        o.stdout
+    );
+    let o = run(&[
+        "redesign",
+        s(&f),
+        "-o",
+        s(&out),
+        "--require-robust",
+        "--json",
+    ]);
+    assert_eq!(o.code, 1);
+    let v: Value = serde_json::from_str(&o.stdout).unwrap();
+    assert_eq!(v["not_robust"][0]["name"], "back-left point");
+    assert_eq!(v["robustness_after"]["robust"], false);
+    // The kettle comes out robust, so the flag passes.
+    let k = fixture("vlm/kettle.json");
+    let o = run(&[
+        "redesign",
+        s(&k),
+        "-o",
+        s(&dir.join("k.json")),
+        "--require-robust",
+    ]);
+    assert_eq!(o.code, 0, "{}", o.stdout);
+    assert!(
+        o.stdout.contains("after: robust at every step"),
+        "{}",
+        o.stdout
+    );
+}

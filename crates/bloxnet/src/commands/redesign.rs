@@ -43,6 +43,20 @@ pub struct RedesignArgs {
     /// Visits per block at most (paper: 10).
     #[arg(long)]
     pub max_visits: Option<u32>,
+    /// Least static margin (load factor) a block must keep where it stands; a block
+    /// below it is moved like an unstable one (criterion 4). Default 0.2; 0 turns it
+    /// off, with --paper.
+    #[arg(long, value_name = "M")]
+    pub min_margin: Option<f64>,
+    /// The paper's redesign: its three criteria only, no margin criterion and no
+    /// robustness check at the end.
+    #[arg(long, conflicts_with_all = ["min_margin", "require_robust"])]
+    pub paper: bool,
+    /// Exit 1 unless the result is robust (every prefix: margin >= 0.2 and standing
+    /// in 4 seeded copies with every block 1 mm / 1 deg off); the blocks it could not
+    /// make robust are named either way.
+    #[arg(long)]
+    pub require_robust: bool,
     /// Simulate every sample for the full 500 steps (no rest exit, no inference along
     /// rays): slower, for checking.
     #[arg(long)]
@@ -63,7 +77,14 @@ pub struct RedesignArgs {
 
 impl RedesignArgs {
     fn params(&self) -> RedesignParams {
-        let mut p = RedesignParams::default();
+        let mut p = if self.paper {
+            RedesignParams::paper()
+        } else {
+            RedesignParams::default()
+        };
+        if let Some(v) = self.min_margin {
+            p.min_margin = v;
+        }
         if let Some(v) = self.threshold_mm {
             p.threshold_mm = v;
         }
@@ -147,7 +168,18 @@ pub fn run(args: &RedesignArgs) -> Result<i32, CliError> {
     } else {
         print_table(args, &result.report, seconds);
     }
-    Ok(if result.report.after.stable { 0 } else { 1 })
+    let robust = result
+        .report
+        .robustness_after
+        .as_ref()
+        .is_some_and(|r| r.robust);
+    Ok(
+        if !result.report.after.stable || (args.require_robust && !robust) {
+            1
+        } else {
+            0
+        },
+    )
 }
 
 /// Writes report.json, before_after_iso.png and (with trials) the robustness reports.
@@ -227,6 +259,7 @@ fn criterion_name(c: Criterion) -> &'static str {
         Criterion::TooClose => "too close",
         Criterion::InCollision => "in collision",
         Criterion::UnstableNearby => "unstable nearby",
+        Criterion::LowMargin => "low margin",
     }
 }
 
@@ -280,6 +313,7 @@ fn print_table(args: &RedesignArgs, r: &RedesignReport, seconds: f64) {
                     Criterion::TooClose => 1,
                     Criterion::InCollision => 2,
                     Criterion::UnstableNearby => 3,
+                    Criterion::LowMargin => 4,
                 };
                 crit.push(format!("{n}@{}", v.visit));
             }
@@ -300,8 +334,35 @@ fn print_table(args: &RedesignArgs, r: &RedesignReport, seconds: f64) {
         );
     }
     println!(
-        "criteria: 1 too close to a block beside it, 2 in collision, 3 unstable at a nearby sample"
+        "criteria: 1 too close to a block beside it, 2 in collision, 3 unstable at a nearby sample, 4 static margin below {}",
+        r.params.min_margin
     );
+    let robust_line = |x: &Option<blox_equilibrium::Robustness>| match x {
+        None => "not checked".to_owned(),
+        Some(r) if r.robust => "robust at every step".to_owned(),
+        Some(r) => format!(
+            "NOT robust from block {}",
+            r.first_fragile.map_or(0, |n| n - 1)
+        ),
+    };
+    if let Some(o) = &r.params.robust_check {
+        println!(
+            "robustness (margin >= {}, {} copies {} mm / {} deg off, seed {}): before: {}; after: {}",
+            o.min_margin,
+            o.copies,
+            o.jitter_mm,
+            o.jitter_deg,
+            o.seed,
+            robust_line(&r.robustness_before),
+            robust_line(&r.robustness_after)
+        );
+    }
+    for b in &r.not_robust {
+        println!(
+            "  could not make block {} ({:?}) robust: {}",
+            b.index, b.name, b.reason
+        );
+    }
 }
 
 pub fn truncate(s: &str, n: usize) -> String {
