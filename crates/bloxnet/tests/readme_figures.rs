@@ -1,0 +1,50 @@
+//! The README's benchmark figures are the recorded measurements', not numbers
+//! written from memory: each figure below is read from its file in
+//! docs/measurements (written by the command it names) and must appear in the
+//! README and in the doc that explains it, as printed here.
+
+mod support;
+
+use serde_json::Value;
+
+fn read(path: &str) -> String {
+    let p = support::repo_root().join(path);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn pct(v: &Value) -> String {
+    format!("{:.1} %", v.as_f64().expect("a number"))
+}
+
+#[test]
+fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
+    let m: Value =
+        serde_json::from_str(&read("docs/measurements/offline-v2-constructability.json")).unwrap();
+    let c = &m["constructability"];
+    let figures = [
+        pct(&c["mean_table_ii"]["completion_pct"]),
+        pct(&c["mean_table_iii_as_designed"]["completion_pct"]),
+        pct(&c["mean_table_iii_redesigned"]["completion_pct"]),
+    ];
+    let readme = read("README.md");
+    let evaluation = read("docs/evaluation.md");
+    for f in &figures {
+        assert!(readme.contains(f), "README lacks {f}");
+        assert!(evaluation.contains(&format!("**{f}**")), "docs/evaluation.md lacks **{f}**");
+    }
+    assert!(readme.contains(&format!("{} designed", c["designs"])));
+    // The PyBullet range quoted in the README: the least and the most of the
+    // jittered settings.
+    let o = m["oracle"].as_object().unwrap();
+    let share = |k: &str| {
+        let s = &o[k];
+        100.0 * s["stand"].as_f64().unwrap() / s["designs"].as_f64().unwrap()
+    };
+    let j = [share("jitter 0.5 mm, seed 0"), share("jitter 0.5 mm, seed 1")];
+    let range = format!(
+        "{:.1}-{:.1} %",
+        j.iter().copied().fold(f64::MAX, f64::min),
+        j.iter().copied().fold(0.0, f64::max)
+    );
+    assert!(readme.contains(&range), "README lacks {range}");
+}
