@@ -30,7 +30,10 @@ fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
     let evaluation = read("docs/evaluation.md");
     for f in &figures {
         assert!(readme.contains(f), "README lacks {f}");
-        assert!(evaluation.contains(&format!("**{f}**")), "docs/evaluation.md lacks **{f}**");
+        assert!(
+            evaluation.contains(&format!("**{f}**")),
+            "docs/evaluation.md lacks **{f}**"
+        );
     }
     assert!(readme.contains(&format!("{} designed", c["designs"])));
     // The PyBullet range quoted in the README: the least and the most of the
@@ -40,7 +43,10 @@ fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
         let s = &o[k];
         100.0 * s["stand"].as_f64().unwrap() / s["designs"].as_f64().unwrap()
     };
-    let j = [share("jitter 0.5 mm, seed 0"), share("jitter 0.5 mm, seed 1")];
+    let j = [
+        share("jitter 0.5 mm, seed 0"),
+        share("jitter 0.5 mm, seed 1"),
+    ];
     let range = format!(
         "{:.1}-{:.1} %",
         j.iter().copied().fold(f64::MAX, f64::min),

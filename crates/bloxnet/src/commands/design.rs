@@ -180,7 +180,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
                 report.target,
                 b.candidate,
                 b.blocks,
-                if b.stable { "stable" } else { "NOT stable" },
+                standing(b),
                 b.rating.map_or("-".into(), |r| r.to_string()),
             ),
             None => println!("{}: no candidate produced a design", report.target),
@@ -289,7 +289,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
                 report.target,
                 b.candidate,
                 b.blocks,
-                if b.stable { "stable" } else { "NOT stable" },
+                standing(b),
                 iou.map_or("-".into(), |x| format!("{x:.3}")),
             ),
             None => println!("{}: no candidate produced a design", report.target),
@@ -312,5 +312,25 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
             Ok(1)
         }
         Some(_) => Ok(0),
+    }
+}
+
+/// The best design's standing in a few words: robust, stable but fragile (where),
+/// or not stable.
+fn standing(b: &blox_design::report::BestSummary) -> String {
+    match (&b.robustness, b.stable) {
+        (_, false) => "NOT stable".to_owned(),
+        (Some(r), true) if r.robust => format!(
+            "robust, least margin {}",
+            r.least_static_margin
+                .map_or("-".into(), |m| format!("{m:.2}"))
+        ),
+        (Some(r), true) => format!(
+            "stable, NOT robust from {}",
+            r.first_fragile_block_name
+                .as_deref()
+                .map_or("a block".to_owned(), |n| format!("{n:?}"))
+        ),
+        (None, true) => "stable".to_owned(),
     }
 }
