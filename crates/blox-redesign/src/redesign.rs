@@ -633,6 +633,60 @@ fn side_gap(blocks: &[Block], i: usize, b: &Block, at: [f64; 2], threshold: f64)
         .fold(threshold, f64::min)
 }
 
+/// Block `i` walked in 0.25 mm steps straight away from its close neighbours (the
+/// sum of the directions from each), up to the threshold: the step with the widest
+/// gap before the first that lands off its level, collides or fails `ok`.
+fn open_gap(
+    blocks: &[Block],
+    i: usize,
+    close: &[Neighbour],
+    params: &RedesignParams,
+    ok: &dyn Fn([f64; 2]) -> bool,
+) -> Option<[f64; 2]> {
+    let b = &blocks[i];
+    let (mut dx, mut dy) = (0.0, 0.0);
+    for n in close {
+        let o = &blocks[n.index];
+        let (ex, ey) = (b.position.x - o.position.x, b.position.y - o.position.y);
+        let l = ex.hypot(ey);
+        if l > 1e-9 {
+            dx += ex / l;
+            dy += ey / l;
+        }
+    }
+    let l = f64::hypot(dx, dy);
+    if l < 1e-6 {
+        return None;
+    }
+    let (dx, dy) = (dx / l, dy / l);
+    let fixed = &blocks[..i];
+    let mut best: Option<([f64; 2], f64)> = None;
+    let steps = (params.threshold_mm / 0.25).ceil() as usize;
+    for k in 1..=steps {
+        let t = 0.25 * k as f64;
+        let at = [b.position.x + dx * t, b.position.y + dy * t];
+        let mut s = b.clone();
+        s.position.x = at[0];
+        s.position.y = at[1];
+        let z = land(fixed, &s).z;
+        s.position.z = Some(z);
+        if (z - b.z()).abs() > params.level_tolerance_mm
+            || clash(blocks, i, &s, 0.0) == Clash::Collision
+            || !ok(at)
+        {
+            break;
+        }
+        let gap = side_gap(blocks, i, b, at, params.threshold_mm);
+        if best.is_none_or(|(_, g)| gap > g) {
+            best = Some((at, gap));
+        }
+        if gap >= params.threshold_mm {
+            break;
+        }
+    }
+    best.map(|(at, _)| at)
+}
+
 /// How a sample `b` of block `i` sits among the other blocks.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Clash {
@@ -907,6 +961,26 @@ fn visit_block(
             }
         }
         None => return (record(Outcome::NoGoodSample, counts), None),
+    };
+    // The mean of a ring of samples cannot open a gap finer than its smallest ring;
+    // where the margin leaves only a sliver, walk straight away from the close
+    // neighbours instead, as far as the margin allows.
+    let target = if params.min_margin > 0.0
+        && !too_close.is_empty()
+        && side_gap(blocks, i, b, target, params.threshold_mm) < params.threshold_mm
+    {
+        let ok = |t: [f64; 2]| margin_at(t) >= floor - 1e-6;
+        match open_gap(blocks, i, &too_close, params, &ok) {
+            Some(t)
+                if side_gap(blocks, i, b, t, params.threshold_mm)
+                    > side_gap(blocks, i, b, target, params.threshold_mm) + 0.1 =>
+            {
+                t
+            }
+            _ => target,
+        }
+    } else {
+        target
     };
     let [mx, my] = target;
     let from = [b.position.x, b.position.y];

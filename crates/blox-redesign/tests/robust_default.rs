@@ -75,3 +75,50 @@ fn a_robust_design_comes_back_unchanged() {
         assert_eq!((a.position.x, a.position.y), (b.position.x, b.position.y));
     }
 }
+
+/// The redesign of `name` is the committed fixtures/vlm/<name>_redesigned.json, and
+/// PyBullet (fixtures/vlm/labels.json, scripts/label-fixtures.py) holds every prefix
+/// of that file stable in all five of its settings: the paper's, a finer step, more
+/// solver iterations, and every block 0.5 mm off with two seeds.
+fn reproduces_a_design_pybullet_holds(name: &str) {
+    let d = vlm(&format!("{name}.json"));
+    let r = redesign(&d, &RedesignParams::default(), &PhysicsParams::default()).unwrap();
+    let want = vlm(&format!("{name}_redesigned.json"));
+    for (a, b) in r.design.blocks.iter().zip(&want.blocks) {
+        let off = (a.position.x - b.position.x).hypot(a.position.y - b.position.y);
+        assert!(
+            off < 1e-6,
+            "{name}: {:?} is {off} mm from the labelled design",
+            a.name
+        );
+    }
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/vlm");
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let classes = labels[format!("{name}_redesigned.json")]["prefix_class"]
+        .as_array()
+        .unwrap()
+        .clone();
+    assert_eq!(classes.len(), want.blocks.len());
+    assert!(classes.iter().all(|c| c == "stable"), "{name}: {classes:?}");
+}
+
+#[test]
+fn quick_vlm_designs_redesign_to_what_pybullet_holds() {
+    for name in ["giraffe", "letter_t", "letter_l"] {
+        reproduces_a_design_pybullet_holds(name);
+    }
+}
+
+/// All ten (about 2 minutes in release):
+/// `cargo test --release -p blox-redesign --test robust_default -- --ignored`.
+#[test]
+#[ignore]
+fn all_ten_vlm_designs_redesign_to_what_pybullet_holds() {
+    for name in [
+        "apple", "bridge", "crown", "dresser", "giraffe", "kettle", "letter_l", "letter_t",
+        "sailboat", "shelf",
+    ] {
+        reproduces_a_design_pybullet_holds(name);
+    }
+}
