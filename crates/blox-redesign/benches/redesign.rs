@@ -22,6 +22,9 @@ fn load(rel: &str) -> Design {
 fn bench(c: &mut Criterion) {
     let physics = PhysicsParams::default();
     let params = RedesignParams::default();
+    // The paper's form beside the default (margin criterion and robustness checks):
+    // what robust by default costs, as a ratio.
+    let paper = RedesignParams::paper();
     let mut g = c.benchmark_group("redesign_10_blocks");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     for (name, file) in [
@@ -31,6 +34,9 @@ fn bench(c: &mut Criterion) {
         let d = load(file);
         g.bench_function(name, |b| {
             b.iter(|| redesign(&d, &params, &physics).unwrap())
+        });
+        g.bench_function(format!("{name}_paper_form"), |b| {
+            b.iter(|| redesign(&d, &paper, &physics).unwrap())
         });
     }
     let exact = RedesignParams {

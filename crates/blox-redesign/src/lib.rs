@@ -39,7 +39,9 @@
 //! connected component of its own prefix; a verdict that also stops once everything is
 //! at rest ([`ProbeMode::Settle`]); inference along rays of samples
 //! ([`RedesignParams::ray_inference`]); a memo of simulated configurations; and
-//! re-visiting a block only when something that can affect it changed.
+//! re-visiting a block only when something that can affect it changed. The default
+//! (margin criterion and the robustness verdict before and after) costs 3-9x that
+//! (docs/redesign.md, "Speed"), mostly the verdict.
 
 //! ```
 //! use blox_core::Design;
