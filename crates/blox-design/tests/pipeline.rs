@@ -5,10 +5,7 @@ mod support;
 
 use blox_core::{BlockSet, Design, match_inventory};
 use blox_design::prompts::Stage;
-use blox_design::{
-    CacheInfo, DesignConfig, RunFolder, RunReport, RunSetup, Silent, VlmDesigner, VlmJudge,
-    run_design,
-};
+use blox_design::{DesignConfig, RunFolder, RunReport, run_design};
 use blox_sim::{PhysicsParams, check_prefixes, drop_design};
 use blox_vlm::testkit::ScriptServer;
 use blox_vlm::{CachedVlm, HttpVlm, Secret, Vlm, VlmConfig};
@@ -40,19 +37,7 @@ async fn run_once(url: &str, out: &std::path::Path, cache: &std::path::Path) -> 
     cfg.model = "test-model".into();
     cfg.seed = SEED;
     cfg.image_size = 192;
-    let cfg = Arc::new(cfg);
-    let setup = RunSetup {
-        designer: Arc::new(VlmDesigner::new(vlm.clone())),
-        judge: Arc::new(VlmJudge::new(vlm, cfg.clone())),
-        config: cfg,
-        progress: Arc::new(Silent),
-        endpoint,
-        cache: CacheInfo {
-            enabled: true,
-            dir: Some(cache.display().to_string()),
-        },
-        http: Some(stats.clone()),
-    };
+    let setup = vlm_setup(vlm, cfg, endpoint, Some(cache), Some(stats.clone()));
     let folder = RunFolder::prepare(out).unwrap();
     let report = run_design(setup, folder).await.unwrap();
     (report, stats.requests())
@@ -371,19 +356,7 @@ async fn a_fragile_design_gets_feedback_and_the_robust_revision_wins() {
     cfg.candidates = 2;
     cfg.seed = SEED;
     cfg.image_size = 96;
-    let cfg = Arc::new(cfg);
-    let setup = RunSetup {
-        designer: Arc::new(VlmDesigner::new(vlm.clone())),
-        judge: Arc::new(VlmJudge::new(vlm, cfg.clone())),
-        config: cfg,
-        progress: Arc::new(Silent),
-        endpoint: server.url(),
-        cache: CacheInfo {
-            enabled: false,
-            dir: None,
-        },
-        http: None,
-    };
+    let setup = vlm_setup(vlm, cfg, server.url(), None, None);
     let out = temp_dir("crane").join("run");
     let report = run_design(setup, RunFolder::prepare(&out).unwrap())
         .await

@@ -6,10 +6,7 @@ mod support;
 
 use blox_core::BlockSet;
 use blox_design::prompts::Stage;
-use blox_design::{
-    CacheInfo, DesignConfig, RunFolder, RunReport, RunSetup, Silent, VlmDesigner, VlmJudge,
-    run_design,
-};
+use blox_design::{DesignConfig, RunFolder, RunReport, run_design};
 use blox_vlm::testkit::{Recorded, Reply, ScriptServer};
 use blox_vlm::{HttpVlm, Vlm, VlmConfig};
 use std::sync::Arc;
@@ -29,19 +26,7 @@ async fn run(server: &ScriptServer, candidates: usize, name: &str) -> RunReport 
     let mut cfg = DesignConfig::new("giraffe", BlockSet::printed());
     cfg.candidates = candidates;
     cfg.image_size = 96;
-    let cfg = Arc::new(cfg);
-    let setup = RunSetup {
-        designer: Arc::new(VlmDesigner::new(vlm.clone())),
-        judge: Arc::new(VlmJudge::new(vlm, cfg.clone())),
-        config: cfg,
-        progress: Arc::new(Silent),
-        endpoint: server.url(),
-        cache: CacheInfo {
-            enabled: false,
-            dir: None,
-        },
-        http: Some(stats),
-    };
+    let setup = vlm_setup(vlm, cfg, server.url(), None, Some(stats));
     let out = temp_dir(name).join("run");
     run_design(setup, RunFolder::prepare(&out).unwrap())
         .await

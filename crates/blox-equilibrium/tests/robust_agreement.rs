@@ -7,7 +7,7 @@
 //! to be), never looser.
 
 use blox_core::Design;
-use blox_equilibrium::{RobustOptions, check_robust};
+use blox_equilibrium::{RobustOptions, Robustness, check_robust};
 use blox_sim::{PhysicsParams, drop_design};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -16,6 +16,22 @@ fn fixtures(set: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures")
         .join(set)
+}
+
+/// A fixture dropped afresh (its file's z ignored) and its robustness verdict.
+fn robust_of(set: &str, name: &str) -> (Design, Robustness) {
+    let mut d = Design::from_file(&fixtures(set).join(name)).unwrap();
+    for b in &mut d.blocks {
+        b.position.z = None;
+    }
+    drop_design(&mut d);
+    let r = check_robust(
+        &d.blocks,
+        &PhysicsParams::default(),
+        &RobustOptions::default(),
+    )
+    .unwrap();
+    (d, r)
 }
 
 struct Tally {
@@ -41,17 +57,7 @@ fn tally(set: &str) -> Tally {
     names.sort();
     for name in names {
         let l = &labels[name];
-        let mut d = Design::from_file(&dir.join(name)).unwrap();
-        for b in &mut d.blocks {
-            b.position.z = None;
-        }
-        drop_design(&mut d);
-        let r = check_robust(
-            &d.blocks,
-            &PhysicsParams::default(),
-            &RobustOptions::default(),
-        )
-        .unwrap();
+        let (_, r) = robust_of(set, name);
         for (k, p) in r.prefixes.iter().enumerate() {
             t.prefixes += 1;
             if !p.robust {
@@ -94,14 +100,7 @@ fn the_kettle_where_the_simulators_part_is_not_robust() {
     // setting only: the prefix is marginal across PyBullet's own settings). The
     // verdict is conservative there: the design is not robust from the first bar.
     let dir = fixtures("vlm");
-    let mut d = Design::from_file(&dir.join("kettle_paper_redesign.json")).unwrap();
-    drop_design(&mut d);
-    let r = check_robust(
-        &d.blocks,
-        &PhysicsParams::default(),
-        &RobustOptions::default(),
-    )
-    .unwrap();
+    let (d, r) = robust_of("vlm", "kettle_paper_redesign.json");
     assert_eq!(r.first_fragile, Some(2), "{r:#?}");
     let bars = [
         d.index_of("body middle left side bar").unwrap(),

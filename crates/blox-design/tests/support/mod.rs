@@ -213,3 +213,27 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The run setup every pipeline test uses: the VLM designer and judge on `vlm`,
+/// silent progress, the cache as given.
+pub fn vlm_setup(
+    vlm: Arc<dyn blox_vlm::Vlm>,
+    cfg: blox_design::DesignConfig,
+    endpoint: String,
+    cache_dir: Option<&std::path::Path>,
+    http: Option<Arc<blox_vlm::ClientStats>>,
+) -> blox_design::RunSetup {
+    let cfg = Arc::new(cfg);
+    blox_design::RunSetup {
+        designer: Arc::new(blox_design::VlmDesigner::new(vlm.clone())),
+        judge: Arc::new(blox_design::VlmJudge::new(vlm, cfg.clone())),
+        config: cfg,
+        progress: Arc::new(blox_design::Silent),
+        endpoint,
+        cache: blox_design::CacheInfo {
+            enabled: cache_dir.is_some(),
+            dir: cache_dir.map(|d| d.display().to_string()),
+        },
+        http,
+    }
+}
