@@ -61,15 +61,7 @@ fn fit(block: &Dimensions, ty: &BlockType) -> Option<[Axis; 3]> {
         ) => {
             let t = [(Axis::X, tx), (Axis::Y, ty_), (Axis::Z, tz)];
             // Prefer keeping the type's own z up when several permutations fit (a cube).
-            const PERMS: [[usize; 3]; 6] = [
-                [0, 1, 2],
-                [1, 0, 2],
-                [0, 2, 1],
-                [2, 0, 1],
-                [1, 2, 0],
-                [2, 1, 0],
-            ];
-            PERMS.iter().find_map(|p| {
+            crate::shape::AXIS_PERMUTATIONS.iter().find_map(|p| {
                 (close(x, t[p[0]].1) && close(y, t[p[1]].1) && close(z, t[p[2]].1))
                     .then_some([t[p[0]].0, t[p[1]].0, t[p[2]].0])
             })

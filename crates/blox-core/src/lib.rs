@@ -16,4 +16,4 @@ pub use blockset::{BlockSet, BlockType};
 pub use design::{Block, Design, Position};
 pub use error::{InputError, Problem};
 pub use inventory::{Assignment, Axis, assign_types, match_inventory};
-pub use shape::{Dimensions, Shape};
+pub use shape::{AXIS_PERMUTATIONS, Dimensions, Shape};

@@ -157,3 +157,15 @@ pub fn fmt_mm(x: f64) -> String {
         s.to_owned()
     }
 }
+
+/// The six orders of a box's three axes, the identity first and then those that
+/// keep the third axis (z, up) in place before the rest: a search that takes the
+/// first fit keeps a block upright when it can.
+pub const AXIS_PERMUTATIONS: [[usize; 3]; 6] = [
+    [0, 1, 2],
+    [1, 0, 2],
+    [0, 2, 1],
+    [2, 0, 1],
+    [1, 2, 0],
+    [2, 1, 0],
+];

@@ -71,14 +71,7 @@ pub fn kinds(set: &BlockSet) -> Vec<Kind> {
             }),
             Dimensions::Cuboid { x, y, z } => {
                 let e = [x, y, z];
-                for p in [
-                    [0, 1, 2],
-                    [1, 0, 2],
-                    [0, 2, 1],
-                    [2, 0, 1],
-                    [1, 2, 0],
-                    [2, 1, 0],
-                ] {
+                for p in blox_core::AXIS_PERMUTATIONS {
                     let (a, b, c) = (e[p[0]], e[p[1]], e[p[2]]);
                     let dup = out.iter().any(|k| {
                         k.type_index == ti

@@ -172,15 +172,7 @@ pub fn target_axes(
     let want = [x, y, z].map(|v| v / MM_PER_M);
     let tol = blox_core::inventory::MATCH_TOLERANCE_MM / MM_PER_M;
     let axes = [Axis::X, Axis::Y, Axis::Z];
-    let perms = [
-        [0, 1, 2],
-        [1, 0, 2],
-        [0, 2, 1],
-        [2, 0, 1],
-        [1, 2, 0],
-        [2, 1, 0],
-    ];
-    let fits: Vec<[Axis; 3]> = perms
+    let fits: Vec<[Axis; 3]> = blox_core::AXIS_PERMUTATIONS
         .iter()
         .filter(|p| (0..3).all(|k| (ext[p[k]] - want[k]).abs() <= tol))
         .map(|p| [axes[p[0]], axes[p[1]], axes[p[2]]])

@@ -56,15 +56,7 @@ pub fn pose_error(shape: Shape, ext: DVec3, actual: &Pose, target: &Pose) -> (f6
         return (d, c.acos());
     }
     let mut best = f64::INFINITY;
-    let perms = [
-        [0, 1, 2],
-        [1, 0, 2],
-        [0, 2, 1],
-        [2, 0, 1],
-        [1, 2, 0],
-        [2, 1, 0],
-    ];
-    for p in perms {
+    for p in blox_core::AXIS_PERMUTATIONS {
         if (0..3).any(|k| (ext[p[k]] - ext[k]).abs() > blox_robot::orient::EQUAL_EXTENT_M) {
             continue;
         }
