@@ -59,3 +59,30 @@ fn sim_json_has_failure_reasons_and_is_reproducible() {
     let vb: Value = serde_json::from_str(&b.stdout).unwrap();
     assert_eq!(without_clock(va), without_clock(vb));
 }
+
+#[test]
+fn require_fails_the_run_below_the_completion_asked_for() {
+    let d = fixture("redesign/tight_side_by_side.json");
+    let base = [
+        "assemble",
+        s(&d),
+        "--sim",
+        "--singulated",
+        "--no-redesign",
+        "--trials",
+        "3",
+        "--seed",
+        "4",
+    ];
+    let with = |extra: &[&str]| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        run(&a)
+    };
+    // Some of these trials fail (the test above): 99 % is not met, 0 % is.
+    let o = with(&["--require", "99"]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(o.stderr.contains("below the requirement"), "{}", o.stderr);
+    assert_eq!(with(&["--require", "0"]).code, 0);
+    assert_eq!(with(&["--require", "150"]).code, 2);
+}

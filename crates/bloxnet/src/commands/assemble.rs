@@ -62,6 +62,9 @@ pub struct AssembleArgs {
     /// Run trials in the digital twin (physics, perception of synthetic frames, reset).
     #[arg(long, conflicts_with = "robot")]
     pub sim: bool,
+    /// With --sim: exit 1 when fewer than PCT % of the trials complete.
+    #[arg(long, value_name = "PCT", requires = "sim")]
+    pub require: Option<f64>,
     /// Host name or address of a UR controller (dry run unless --execute).
     #[arg(long)]
     pub robot: Option<String>,

@@ -28,6 +28,8 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
         }
     }
     let loaded = load::design(&args.design, &set)?;
+    // --require is checked before the work, not after it.
+    super::required_completion(args.require, 100.0)?;
     let mut design = loaded.design;
     if design.name.is_none() {
         design.name = args
@@ -78,7 +80,7 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
             seconds,
         );
     }
-    Ok(0)
+    super::required_completion(args.require, report.completion_pct)
 }
 
 fn print_summary(what: &str, r: &SimReport, redesigned: bool, seconds: f64) {

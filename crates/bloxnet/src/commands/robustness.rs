@@ -30,6 +30,9 @@ pub struct RobustnessArgs {
     /// Print one JSON object (with every trial) instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Exit 1 when fewer than PCT % of the trials complete (the design failed).
+    #[arg(long, value_name = "PCT")]
+    pub require: Option<f64>,
 }
 
 impl RobustnessArgs {
@@ -47,6 +50,8 @@ impl RobustnessArgs {
 pub fn run(args: &RobustnessArgs) -> Result<i32, CliError> {
     let set = load::blockset(args.blockset.as_deref())?;
     let loaded = load::design(&args.design, &set)?;
+    // --require is checked before the work, not after it.
+    super::required_completion(args.require, 100.0)?;
     let physics = PhysicsParams::for_blockset(&set);
     let t = Instant::now();
     let report = robustness(&loaded.design, &args.params(), &physics)
@@ -59,7 +64,7 @@ pub fn run(args: &RobustnessArgs) -> Result<i32, CliError> {
     } else {
         print_summary(&args.design.display().to_string(), &report, seconds);
     }
-    Ok(0)
+    super::required_completion(args.require, report.completion_pct)
 }
 
 /// The human summary of a robustness report.
