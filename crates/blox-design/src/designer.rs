@@ -46,6 +46,10 @@ pub struct Draft {
     pub design: Option<Design>,
     /// Why there is no design.
     pub failure: Option<String>,
+    /// The failure is a model call that failed after its retries (the model could
+    /// not be reached, or refused the request): the run could not run, rather than
+    /// the model answering badly.
+    pub model_unreachable: bool,
     /// The check of `design` if the designer made one (else the run makes it).
     pub checked: Option<Checked>,
     pub stages: Vec<StageRecord>,
@@ -169,6 +173,7 @@ impl CandidateRun<'_> {
                 Err(e) => {
                     rec.error = Some(e.to_string());
                     self.draft.stages.push(rec);
+                    self.draft.model_unreachable = true;
                     return Err(format!("{stage}: {}", call_failure(&e)));
                 }
             }
@@ -210,6 +215,7 @@ impl CandidateRun<'_> {
                 Err(e) => {
                     rec.error = Some(e.to_string());
                     self.draft.stages.push(rec);
+                    self.draft.model_unreachable = true;
                     return Err(format!("{stage}: {}", call_failure(&e)));
                 }
             };
@@ -402,6 +408,8 @@ impl CandidateRun<'_> {
             Err(e) => {
                 record.outcome = format!("{e}; previous design kept");
                 self.draft.feedback.push(record);
+                // The candidate goes on with its design: not a failure of the run.
+                self.draft.model_unreachable = false;
                 return None;
             }
         };

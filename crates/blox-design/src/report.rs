@@ -116,6 +116,8 @@ pub struct CandidateReport {
     /// "ok" or "failed".
     pub status: String,
     pub failure: Option<String>,
+    /// It failed because the model could not be reached (after retries).
+    pub model_unreachable: bool,
     pub stages: Vec<StageRecord>,
     pub repairs: u32,
     pub feedback: Vec<FeedbackRecord>,

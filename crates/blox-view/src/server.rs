@@ -237,8 +237,8 @@ impl Server {
     /// Opens the run folder (a clear error if it is not one) and binds `addr`.
     pub fn bind(run_dir: &std::path::Path, addr: &str) -> Result<Server, ViewError> {
         let run = RunFolderView::open(run_dir)?;
-        let listener = TcpListener::bind(addr)
-            .map_err(|e| ViewError::Invalid(format!("cannot listen on {addr}: {e}")))?;
+        let listener =
+            TcpListener::bind(addr).map_err(|e| ViewError::io("cannot listen on", addr, e))?;
         Ok(Server {
             listener,
             run: Arc::new(run),

@@ -2,7 +2,8 @@
 //!
 //! Exit codes: 0 success; 1 the command ran and found the design wanting (for
 //! example `check` on an unstable design); 2 bad input or usage (the message names
-//! file, block and field).
+//! file, block and field); 3 it could not run (a model that cannot be reached, a
+//! port in use).
 
 use blox_core::InputError;
 use serde_json::json;
@@ -13,12 +14,15 @@ pub enum CliError {
     Input(InputError),
     /// A usage mistake not tied to a file (e.g. an unknown block name in `--highlight`).
     Usage(String),
+    /// The command could not run: something outside the input failed.
+    Run(String),
 }
 
 impl CliError {
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Input(_) | CliError::Usage(_) => 2,
+            CliError::Run(_) => 3,
         }
     }
     pub fn to_json(&self) -> serde_json::Value {
@@ -26,7 +30,7 @@ impl CliError {
             CliError::Input(e) => {
                 json!({"error": e.to_string(), "source": e.source, "problems": e.problems})
             }
-            CliError::Usage(m) => json!({"error": m}),
+            CliError::Usage(m) | CliError::Run(m) => json!({"error": m}),
         }
     }
     /// Output file could not be written: the user's path, so a usage error.
@@ -39,7 +43,7 @@ impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             CliError::Input(e) => write!(f, "{e}"),
-            CliError::Usage(m) => write!(f, "{m}"),
+            CliError::Usage(m) | CliError::Run(m) => write!(f, "{m}"),
         }
     }
 }

@@ -19,7 +19,8 @@ the thing, is stable at every step of construction, and can be built by a robot.
 Units: millimetres and degrees in every file. Designs are JSON: the official Blox-Net list \
 [{name, shape, dimensions, color, position: {x, y}, yaw}, ...] (list order = drop order), or \
 {\"name\": ..., \"blocks\": [...]}.\n\n\
-Exit codes: 0 ok; 1 the design failed the check (e.g. unstable); 2 bad input."
+Exit codes: 0 ok; 1 the design failed (unstable, not robust where required, below --require); \
+2 bad input; 3 could not run (the model could not be reached, a port in use)."
 )]
 struct Cli {
     #[command(subcommand)]

@@ -1,5 +1,6 @@
 //! The exit-code contract (README, "Exit codes"): 0 ok; 1 the design failed
-//! (unstable, or below a `--require` threshold); 2 bad input.
+//! (unstable, or below a `--require` threshold); 2 bad input; 3 could not run (a
+//! model that cannot be reached, a port in use).
 
 mod support;
 
@@ -46,4 +47,41 @@ fn malformed_and_unstable_designs() {
         run(&["check", s(&fixture("handmade/giraffe.json"))]).code,
         0
     );
+}
+
+#[test]
+fn an_unreachable_model_exits_3() {
+    // A port nothing listens on: bind one, note it, let it go.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let out = tmp_dir("unreachable").join("run");
+    let url = format!("http://127.0.0.1:{port}");
+    let o = run(&[
+        "design",
+        "giraffe",
+        "--vlm-url",
+        &url,
+        "--candidates",
+        "1",
+        "--max-attempts",
+        "1",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+    assert!(o.stderr.contains("could not be reached"), "{}", o.stderr);
+    // The run folder still says what happened.
+    assert!(out.join("report.json").exists());
+}
+
+#[test]
+fn a_port_in_use_exits_3() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let o = run(&["serve", s(&fixture("run")), "--port", &port]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+    assert!(o.stderr.contains("cannot listen on"), "{}", o.stderr);
 }

@@ -204,7 +204,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
             for f in &report.failures {
                 eprintln!("  - {f}");
             }
-            Ok(1)
+            Ok(failed_run_code(&report))
         }
         Some(b) if !b.stable => {
             eprintln!(
@@ -305,7 +305,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
             for f in &report.failures {
                 eprintln!("  - {f}");
             }
-            Ok(1)
+            Ok(failed_run_code(&report))
         }
         Some(b) if !b.stable => {
             eprintln!("warning: the design is not stable (see {out}/report.md)");
@@ -332,5 +332,18 @@ fn standing(b: &blox_design::report::BestSummary) -> String {
                 .map_or("a block".to_owned(), |n| format!("{n:?}"))
         ),
         (None, true) => "stable".to_owned(),
+    }
+}
+
+/// The exit code of a run in which no candidate produced a design: 3 (could not run)
+/// when every candidate failed because the model could not be reached, else 1.
+fn failed_run_code(report: &blox_design::RunReport) -> i32 {
+    let unreachable =
+        !report.candidates.is_empty() && report.candidates.iter().all(|c| c.model_unreachable);
+    if unreachable {
+        eprintln!("the model could not be reached (check --vlm-url, the key and the network)");
+        3
+    } else {
+        1
     }
 }

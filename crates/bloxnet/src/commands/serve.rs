@@ -28,8 +28,9 @@ pub fn run(args: &ServeArgs) -> Result<i32, CliError> {
     };
     let server =
         Server::bind(&args.run_dir, &format!("{host}:{}", args.port)).map_err(|e| match e {
-            ViewError::NotARun { .. } => CliError::Usage(e.to_string()),
-            other => CliError::Usage(other.to_string()),
+            ViewError::NotARun { .. } | ViewError::Invalid(_) => CliError::Usage(e.to_string()),
+            // The address could not be bound (in use, not ours): not the input's fault.
+            other => CliError::Run(other.to_string()),
         })?;
     if !server.local_addr().ip().is_loopback() {
         eprintln!(
