@@ -386,7 +386,7 @@ pub fn redesign_with_progress(
     };
     let (robustness_before, robustness_after) = if params.robust_check.is_none() {
         (None, None)
-    } else if moves.iter().all(|&m| m == 0.0) && blocks == original {
+    } else if blocks == original {
         let r = verdict_of(&blocks);
         (r.clone(), r)
     } else {

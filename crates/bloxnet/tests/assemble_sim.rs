@@ -15,10 +15,10 @@ fn without_clock(mut v: Value) -> Value {
     v
 }
 
-#[test]
-fn sim_json_has_failure_reasons_and_is_reproducible() {
+/// Three seeded trials of a tight design built as designed (some fail), then `extra`.
+fn tight_trials(extra: &[&str]) -> support::Out {
     let d = fixture("redesign/tight_side_by_side.json");
-    let args = [
+    let mut a = vec![
         "assemble",
         s(&d),
         "--sim",
@@ -28,9 +28,14 @@ fn sim_json_has_failure_reasons_and_is_reproducible() {
         "3",
         "--seed",
         "4",
-        "--json",
     ];
-    let a = run(&args);
+    a.extend_from_slice(extra);
+    run(&a)
+}
+
+#[test]
+fn sim_json_has_failure_reasons_and_is_reproducible() {
+    let a = tight_trials(&["--json"]);
     assert_eq!(a.code, 0, "{}", a.stderr);
     let va: Value = serde_json::from_str(&a.stdout).unwrap();
     let reasons = va["failure_reasons"].as_object().expect("failure_reasons");
@@ -55,30 +60,14 @@ fn sim_json_has_failure_reasons_and_is_reproducible() {
             );
         }
     }
-    let b = run(&args);
+    let b = tight_trials(&["--json"]);
     let vb: Value = serde_json::from_str(&b.stdout).unwrap();
     assert_eq!(without_clock(va), without_clock(vb));
 }
 
 #[test]
 fn require_fails_the_run_below_the_completion_asked_for() {
-    let d = fixture("redesign/tight_side_by_side.json");
-    let base = [
-        "assemble",
-        s(&d),
-        "--sim",
-        "--singulated",
-        "--no-redesign",
-        "--trials",
-        "3",
-        "--seed",
-        "4",
-    ];
-    let with = |extra: &[&str]| {
-        let mut a: Vec<&str> = base.to_vec();
-        a.extend_from_slice(extra);
-        run(&a)
-    };
+    let with = tight_trials;
     // Some of these trials fail (the test above): 99 % is not met, 0 % is.
     let o = with(&["--require", "99"]);
     assert_eq!(o.code, 1, "{}", o.stderr);

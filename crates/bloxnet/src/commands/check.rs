@@ -205,28 +205,37 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     })
 }
 
+/// The robustness test in a few words, as `check --robust` and `redesign` print it.
+pub fn robust_test(o: &RobustOptions) -> String {
+    format!(
+        "margin >= {}, {} copies jittered {} mm / {} deg, seed {}",
+        o.min_margin, o.copies, o.jitter_mm, o.jitter_deg, o.seed
+    )
+}
+
+/// The robustness verdict in a few words: robust, or from which block it is not.
+pub fn robust_verdict(r: &Robustness, blocks: &[blox_core::Block]) -> String {
+    match r.first_fragile {
+        None => "robust at every step".to_owned(),
+        Some(n) => format!(
+            "NOT robust from block {} ({:?})",
+            n - 1,
+            blocks.get(n - 1).map_or("?", |b| b.name.as_str())
+        ),
+    }
+}
+
 /// The robustness table: per prefix, its least static margin and the block that has
 /// it, the jittered copies that stood, and the verdict.
 fn print_robustness(args: &CheckArgs, loaded: &load::Loaded, r: &Robustness, seconds: f64) {
     let d = &loaded.design;
     let o = &r.options;
-    let verdict = match r.first_fragile {
-        None => "robust at every step".to_owned(),
-        Some(n) => format!(
-            "NOT robust from block {} ({:?})",
-            n - 1,
-            d.blocks[n - 1].name
-        ),
-    };
     println!(
-        "{}: {} blocks, robustness (margin >= {}, {} copies jittered {} mm / {} deg, seed {}): {verdict}  ({:.0} ms)",
+        "{}: {} blocks, robustness ({}): {}  ({:.0} ms)",
         args.design.display(),
         d.blocks.len(),
-        o.min_margin,
-        o.copies,
-        o.jitter_mm,
-        o.jitter_deg,
-        o.seed,
+        robust_test(o),
+        robust_verdict(r, &d.blocks),
         seconds * 1e3
     );
     println!(

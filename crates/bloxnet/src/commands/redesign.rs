@@ -166,7 +166,7 @@ pub fn run(args: &RedesignArgs) -> Result<i32, CliError> {
         }
         println!("{}", serde_json::to_string_pretty(&v).unwrap());
     } else {
-        print_table(args, &result.report, seconds);
+        print_table(args, &result.report, &result.design.blocks, seconds);
     }
     let robust = result
         .report
@@ -279,7 +279,8 @@ fn describe(fired: &[Criterion], outcome: &Outcome) -> String {
     }
 }
 
-fn print_table(args: &RedesignArgs, r: &RedesignReport, seconds: f64) {
+/// `blocks`: the design's blocks (the redesign keeps their order and names).
+fn print_table(args: &RedesignArgs, r: &RedesignReport, blocks: &[blox_core::Block], seconds: f64) {
     println!(
         "{}: {} blocks, {} moved (mean {:.1} mm over moved blocks, max {:.1} mm), {} passes, {} visits  ({:.1} s)",
         args.design.display(),
@@ -339,20 +340,12 @@ fn print_table(args: &RedesignArgs, r: &RedesignReport, seconds: f64) {
     );
     let robust_line = |x: &Option<blox_equilibrium::Robustness>| match x {
         None => "not checked".to_owned(),
-        Some(r) if r.robust => "robust at every step".to_owned(),
-        Some(r) => format!(
-            "NOT robust from block {}",
-            r.first_fragile.map_or(0, |n| n - 1)
-        ),
+        Some(v) => super::check::robust_verdict(v, blocks),
     };
     if let Some(o) = &r.params.robust_check {
         println!(
-            "robustness (margin >= {}, {} copies {} mm / {} deg off, seed {}): before: {}; after: {}",
-            o.min_margin,
-            o.copies,
-            o.jitter_mm,
-            o.jitter_deg,
-            o.seed,
+            "robustness ({}): before: {}; after: {}",
+            super::check::robust_test(o),
             robust_line(&r.robustness_before),
             robust_line(&r.robustness_after)
         );
