@@ -36,6 +36,10 @@ impl Default for Temperatures {
 /// Most candidates one run may ask for.
 pub const MAX_CANDIDATES: usize = 100;
 
+/// Most look-and-revise rounds per candidate: each costs up to a revision (with its
+/// repairs and feedback), a rating (2 requests) and a comparison (2 requests).
+pub const MAX_LOOK_ROUNDS: usize = 5;
+
 /// A Phase I run.
 #[derive(Clone, Debug)]
 pub struct DesignConfig {
@@ -51,6 +55,8 @@ pub struct DesignConfig {
     pub max_repairs: usize,
     /// Stability correction rounds (paper: 2).
     pub max_feedback_rounds: usize,
+    /// Look-and-revise rounds per candidate (beyond the paper; 0 turns them off).
+    pub look_rounds: usize,
     /// Side of the square images shown to the model (px).
     pub image_size: u32,
     pub max_tokens: u32,
@@ -59,7 +65,8 @@ pub struct DesignConfig {
 }
 
 impl DesignConfig {
-    /// The paper's defaults: 10 candidates, gpt-4o, 2 repairs, 2 feedback rounds.
+    /// The paper's defaults (10 candidates, gpt-4o, 2 repairs, 2 feedback rounds),
+    /// and 2 look-and-revise rounds.
     pub fn new(target: impl Into<String>, blockset: BlockSet) -> DesignConfig {
         DesignConfig {
             target: target.into(),
@@ -69,6 +76,7 @@ impl DesignConfig {
             seed: 0,
             max_repairs: 2,
             max_feedback_rounds: 2,
+            look_rounds: 2,
             image_size: 512,
             max_tokens: 4096,
             temperatures: Temperatures::default(),
@@ -111,6 +119,12 @@ impl DesignConfig {
             p.push(format!(
                 "--candidates {} is out of range (allowed: 1 to {MAX_CANDIDATES})",
                 self.candidates
+            ));
+        }
+        if self.look_rounds > MAX_LOOK_ROUNDS {
+            p.push(format!(
+                "--look-rounds {} is out of range (allowed: 0 to {MAX_LOOK_ROUNDS})",
+                self.look_rounds
             ));
         }
         if self.model.trim().is_empty() {

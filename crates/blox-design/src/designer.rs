@@ -9,12 +9,21 @@
 //! falls and for one that stands but is not robust (blox-equilibrium's verdict: a
 //! thin static margin, or falling when its blocks land 1 mm off); a revision that
 //! falls never replaces a design that stands.
+//!
+//! Look and revise ([`Designer::revise`], beyond the paper): the run shows a
+//! candidate's renders to the judge without the target; when the target is not the
+//! first guess (or the rating is below 4) the designer is asked, back in its design
+//! conversation, for a revision that reads more clearly. The revision is checked
+//! like any design, feedback rounds included; the run keeps whichever of the two the
+//! judge prefers.
 
 use crate::ask::{Asker, CallStats};
 use crate::config::DesignConfig;
 use crate::parse::parse_design;
 use crate::progress::Progress;
-use crate::prompts::{self, FeedbackContext, FeedbackFacts, FragileFacts, JitterFall, WeakBlock};
+use crate::prompts::{
+    self, FeedbackContext, FeedbackFacts, FragileFacts, JitterFall, LookFacts, WeakBlock,
+};
 use crate::report::{FeedbackRecord, StageRecord};
 use crate::views::{
     Checked, Standing, check_and_render, judge_robustness, render_poses, render_view,
@@ -61,14 +70,38 @@ pub struct Draft {
     /// The designer's own record of this candidate (e.g. the offline designer's
     /// silhouette, IoU and time), written into result.json and report.json.
     pub report: Option<serde_json::Value>,
+    /// The design conversation so far (describe to positions, and any revision),
+    /// which a look-and-revise round continues. Empty for designers without one.
+    pub conversation: Vec<Message>,
 }
 
+/// A look-and-revise request for one candidate: how a viewer read its current
+/// design, with the pictures they saw.
+pub struct LookRequest {
+    /// 1, 2, ... (at most the run's `look_rounds`).
+    pub round: usize,
+    /// The candidate's design conversation ([`Draft::conversation`]).
+    pub conversation: Vec<Message>,
+    pub facts: LookFacts,
+    /// The pictures the viewer saw: iso, then front (PNG).
+    pub views: Vec<Vec<u8>>,
+}
 /// Makes candidate designs. Implementations must not panic on bad model output:
 /// a candidate that cannot be made is a [`Draft`] with a `failure`.
 pub trait Designer: Send + Sync {
     /// Short name for reports ("vlm").
     fn kind(&self) -> &'static str;
     fn draft<'a>(&'a self, job: &'a CandidateJob) -> BoxFuture<'a, Draft>;
+    /// A revision of the candidate for recognisability (look and revise), checked
+    /// for stability as a draft is (its `design` is `None`, with a `failure`, when
+    /// no usable revision came). `None`: this designer does not revise.
+    fn revise<'a>(
+        &'a self,
+        _job: &'a CandidateJob,
+        _request: LookRequest,
+    ) -> BoxFuture<'a, Option<Draft>> {
+        Box::pin(async { None })
+    }
 }
 
 /// The paper's designer: a VLM prompted in stages, with repairs and feedback.
@@ -82,35 +115,43 @@ impl VlmDesigner {
     }
 }
 
+impl VlmDesigner {
+    fn run<'a>(&self, job: &'a CandidateJob, look_round: Option<usize>) -> CandidateRun<'a> {
+        let cfg = &job.config;
+        CandidateRun {
+            job,
+            asker: Asker::new(
+                self.vlm.clone(),
+                &cfg.model,
+                cfg.max_tokens,
+                Some(cfg.candidate_seed(job.index)),
+            ),
+            draft: Draft::default(),
+            look_round,
+        }
+    }
+}
+
 impl Designer for VlmDesigner {
     fn kind(&self) -> &'static str {
         "vlm"
     }
     fn draft<'a>(&'a self, job: &'a CandidateJob) -> BoxFuture<'a, Draft> {
         Box::pin(async move {
-            let cfg = &job.config;
-            let mut run = CandidateRun {
-                job,
-                asker: Asker::new(
-                    self.vlm.clone(),
-                    &cfg.model,
-                    cfg.max_tokens,
-                    Some(cfg.candidate_seed(job.index)),
-                ),
-                draft: Draft::default(),
-            };
+            let mut run = self.run(job, None);
             let result = run.go().await;
-            let mut draft = run.draft;
-            draft.transcript = run.asker.transcript;
-            draft.stats = run.asker.stats;
-            match result {
-                Ok((design, checked)) => {
-                    draft.design = Some(design);
-                    draft.checked = Some(checked);
-                }
-                Err(reason) => draft.failure = Some(reason),
-            }
-            draft
+            run.finish(result)
+        })
+    }
+    fn revise<'a>(
+        &'a self,
+        job: &'a CandidateJob,
+        request: LookRequest,
+    ) -> BoxFuture<'a, Option<Draft>> {
+        Box::pin(async move {
+            let mut run = self.run(job, Some(request.round));
+            let result = run.revise(request).await;
+            Some(run.finish(result))
         })
     }
 }
@@ -119,6 +160,8 @@ struct CandidateRun<'a> {
     job: &'a CandidateJob,
     asker: Asker,
     draft: Draft,
+    /// The look-and-revise round this run revises for, `None` for the draft.
+    look_round: Option<usize>,
 }
 
 /// How a JSON stage ended.
@@ -131,6 +174,28 @@ enum JsonOutcome {
 impl CandidateRun<'_> {
     fn cfg(&self) -> &DesignConfig {
         &self.job.config
+    }
+    /// Prefix of the labels of this run's requests: "" for the draft, "look-R " for
+    /// the revision of look-and-revise round R.
+    fn tag(&self) -> String {
+        self.look_round
+            .map_or(String::new(), |r| format!("look-{r} "))
+    }
+
+    /// The draft with the transcript, the call counts and the outcome.
+    fn finish(self, result: Result<(Design, Checked, Vec<Message>), String>) -> Draft {
+        let mut draft = self.draft;
+        draft.transcript = self.asker.transcript;
+        draft.stats = self.asker.stats;
+        match result {
+            Ok((design, checked, conversation)) => {
+                draft.design = Some(design);
+                draft.checked = Some(checked);
+                draft.conversation = conversation;
+            }
+            Err(reason) => draft.failure = Some(reason),
+        }
+        draft
     }
     fn status(&self, s: &str) {
         self.job.progress.candidate(self.job.index, s);
@@ -265,10 +330,12 @@ impl CandidateRun<'_> {
         .await
     }
 
-    async fn go(&mut self) -> Result<(Design, Checked), String> {
+    /// The four stages, then the stability loop.
+    async fn go(&mut self) -> Result<(Design, Checked, Vec<Message>), String> {
         let cfg = self.job.config.clone();
         let mut conv = vec![Message::system(prompts::system_design())];
-        self.text_stage("describe", &mut conv, prompts::describe(&cfg.target))
+        let of = Some((self.job.index, cfg.candidates));
+        self.text_stage("describe", &mut conv, prompts::describe(&cfg.target, of))
             .await?;
         let set_json = prompts::json_lines(&cfg.blockset.to_value());
         self.text_stage("plan", &mut conv, prompts::plan(&set_json))
@@ -281,23 +348,62 @@ impl CandidateRun<'_> {
             .json_stage("positions", "design", &mut conv, cfg.temperatures.generate)
             .await?;
         self.draft.stages.push(rec);
-        let mut design = match outcome {
+        let design = match outcome {
             JsonOutcome::Design(d) => d,
             JsonOutcome::Unusable(msg) => return Err(msg),
         };
-        design.name = Some(cfg.target.clone());
+        let (design, checked) = self.settle(design, &set_json).await;
+        Ok((design, checked, conv))
+    }
 
-        self.status("simulating");
+    /// A look-and-revise round: the request goes into the design conversation with
+    /// the two views; the revision is checked like a first design (repairs, then the
+    /// stability loop).
+    async fn revise(
+        &mut self,
+        request: LookRequest,
+    ) -> Result<(Design, Checked, Vec<Message>), String> {
+        let cfg = self.job.config.clone();
+        let stage = format!("look-{}", request.round);
+        self.status(&stage);
+        let mut conv = request.conversation;
+        let refs: Vec<&[u8]> = request.views.iter().map(Vec::as_slice).collect();
+        conv.push(Message::user_with_images(
+            prompts::look_revise(&request.facts),
+            &refs,
+        ));
+        let (outcome, rec) = self
+            .json_stage(&stage, "design", &mut conv, cfg.temperatures.generate)
+            .await?;
+        self.draft.stages.push(rec);
+        let design = match outcome {
+            JsonOutcome::Design(d) => d,
+            JsonOutcome::Unusable(msg) => return Err(msg),
+        };
+        let set_json = prompts::json_lines(&cfg.blockset.to_value());
+        let (design, checked) = self.settle(design, &set_json).await;
+        Ok((design, checked, conv))
+    }
+
+    /// Checks `design` and runs the feedback rounds while it is not robust (at most
+    /// `max_feedback_rounds`); the result carries its robustness verdict.
+    async fn settle(&mut self, mut design: Design, set_json: &str) -> (Design, Checked) {
+        let cfg = self.job.config.clone();
+        design.name = Some(cfg.target.clone());
+        self.status(&format!("{}simulating", self.tag()));
         let mut checked = self.check(design.clone()).await;
         let mut round = 0;
         // A round for a design that falls, and for one that stands but is not robust.
         while checked.standing() != Standing::Robust && round < cfg.max_feedback_rounds {
             round += 1;
-            let Some(mut d) = self.correct(round, &checked, &set_json).await else {
+            let Some(mut d) = self.correct(round, &checked, set_json).await else {
                 break;
             };
             d.name = Some(cfg.target.clone());
-            self.status(&format!("simulating (after feedback {round})"));
+            self.status(&format!(
+                "{}simulating (after feedback {round})",
+                self.tag()
+            ));
             // Every correction is checked again, the last one included.
             let revised = self.check(d.clone()).await;
             let Some(rec) = self.draft.feedback.last_mut() else {
@@ -328,7 +434,7 @@ impl CandidateRun<'_> {
             })
             .await;
         }
-        Ok((design, checked))
+        (design, checked)
     }
 
     /// One feedback round for a design that is not robust (unstable, or stable but
@@ -337,7 +443,7 @@ impl CandidateRun<'_> {
     /// stays, the candidate goes on with it, and the record says why).
     async fn correct(&mut self, round: usize, checked: &Checked, set_json: &str) -> Option<Design> {
         let cfg = self.job.config.clone();
-        let label = format!("feedback-{round}");
+        let label = format!("{}feedback-{round}", self.tag());
         let context = FeedbackContext {
             target: cfg.target.clone(),
             blockset_json: set_json.to_owned(),
@@ -360,6 +466,7 @@ impl CandidateRun<'_> {
             after,
             mut record,
         } = plan;
+        record.look_round = self.look_round;
         // Side views of the whole design before simulation, the block in question in
         // red; for an unstable design also the failed prefix after simulation.
         let blocks = checked.design.blocks.clone();
@@ -390,7 +497,10 @@ impl CandidateRun<'_> {
             }
         };
         for (name, png) in &images {
-            let file = format!("feedback-{round}-{name}.png");
+            let file = format!(
+                "{}feedback-{round}-{name}.png",
+                self.tag().replace(' ', "-")
+            );
             record.images.push(file.clone());
             self.draft.images.push((file, png.clone()));
         }
@@ -399,7 +509,7 @@ impl CandidateRun<'_> {
             Message::system(prompts::system_design()),
             Message::user_with_images(prompt, &refs),
         ];
-        let conversation = format!("feedback-{round}");
+        let conversation = label.clone();
         let r = self
             .json_stage(&label, &conversation, &mut conv, cfg.temperatures.feedback)
             .await;

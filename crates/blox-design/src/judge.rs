@@ -1,8 +1,8 @@
 //! Judges: rate a design's resemblance to the target and compare two designs.
 //!
 //! [`VlmJudge`] rates in two turns of one conversation (temperature 0 by default):
-//! first the model, not told the target, describes the iso render and lists 10
-//! guesses; then it is told the target and rates 1-5 against a rubric. An unreadable
+//! first the model, not told the target, describes the renders (iso and front) and
+//! lists 10 guesses; then it is told the target and rates 1-5 against a rubric. An unreadable
 //! rating is asked for once more; a failed call is retried once. A rating that still
 //! cannot be had is recorded as `None` (ranked below every rating) and the run goes on.
 
@@ -25,6 +25,9 @@ pub struct Rating {
     pub guesses: Vec<String>,
     /// Whether a guess names the target (a recognisability hint; not used to select).
     pub target_in_guesses: bool,
+    /// Where the first guess naming the target is (1 = the first guess).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_rank: Option<usize>,
     pub reason: Option<String>,
     /// Why there is no score.
     pub error: Option<String>,
@@ -39,12 +42,55 @@ pub struct Comparison {
     pub stats: CallStats,
 }
 
-/// Rates and compares designs from their iso renders.
+impl Rating {
+    /// Why this rating asks for a look-and-revise round, or `None` when the target
+    /// was the first guess and the score is 4 or more (or there is nothing to go
+    /// on: no guesses and no score).
+    pub fn miss(&self, target: &str) -> Option<String> {
+        let first = match (self.guesses.first(), self.target_rank) {
+            (None, _) => None,
+            (Some(_), Some(1)) => None,
+            (Some(g), Some(r)) => Some(format!(
+                "the first guess was {g:?}, the target only guess {r}"
+            )),
+            (Some(g), None) => Some(format!(
+                "the first guess was {g:?}, the target not among the guesses"
+            )),
+        };
+        let low = self
+            .score
+            .filter(|s| *s < 4)
+            .map(|s| format!("rated {s} of 5"));
+        match (first, low, target.is_empty()) {
+            (_, _, true) | (None, None, _) => None,
+            (Some(a), Some(b), _) => Some(format!("{a}; {b}")),
+            (Some(a), None, _) | (None, Some(a), _) => Some(a),
+        }
+    }
+}
+
+/// Where the first guess naming `target` is among `guesses` (1 = first): a guess
+/// names it when one contains the other, ignoring case ("giraffe" and "a giraffe").
+pub fn target_rank(target: &str, guesses: &[String]) -> Option<usize> {
+    let target = target.trim().to_lowercase();
+    guesses
+        .iter()
+        .position(|g| {
+            let g = g.trim().to_lowercase();
+            !g.is_empty() && (g.contains(&target) || target.contains(&g))
+        })
+        .map(|i| i + 1)
+}
+
+/// Rates and compares designs from their renders.
 pub trait Judge: Send + Sync {
+    /// Rates candidate `index` from `views` (iso first, then front when there is
+    /// one); `tag` prefixes the transcript labels ("look-1 " for a revision).
     fn rate<'a>(
         &'a self,
         index: usize,
-        iso_png: &'a [u8],
+        tag: &'a str,
+        views: &'a [&'a [u8]],
         transcript: &'a mut Transcript,
     ) -> BoxFuture<'a, Rating>;
     /// `first` is shown as image 1 ("A"), `second` as image 2 ("B").
@@ -97,7 +143,8 @@ impl Judge for VlmJudge {
     fn rate<'a>(
         &'a self,
         index: usize,
-        iso_png: &'a [u8],
+        tag: &'a str,
+        views: &'a [&'a [u8]],
         transcript: &'a mut Transcript,
     ) -> BoxFuture<'a, Rating> {
         Box::pin(async move {
@@ -112,9 +159,11 @@ impl Judge for VlmJudge {
             let mut rating = Rating::default();
             let mut conv = vec![
                 Message::system(system_judge()),
-                Message::user_with_images(prompts::rate_describe(), &[iso_png]),
+                Message::user_with_images(prompts::rate_describe(), views),
             ];
-            match ask_twice(&mut asker, "rate-describe", "rating", &conv, t).await {
+            let conversation = format!("{tag}rating");
+            let label = |l: &str| format!("{tag}{l}");
+            match ask_twice(&mut asker, &label("rate-describe"), &conversation, &conv, t).await {
                 Ok(a) => {
                     let (d, g) = parse_guesses(&a.text);
                     rating.description = d;
@@ -130,12 +179,12 @@ impl Judge for VlmJudge {
                 let mut tries = 0;
                 loop {
                     tries += 1;
-                    let label = if tries == 1 {
+                    let l = label(if tries == 1 {
                         "rate-score"
                     } else {
                         "rate-score (again)"
-                    };
-                    match ask_twice(&mut asker, label, "rating", &conv, t).await {
+                    });
+                    match ask_twice(&mut asker, &l, &conversation, &conv, t).await {
                         Ok(a) => {
                             if let Some(s) = parse_rating(&a.text) {
                                 rating.score = Some(s);
@@ -166,11 +215,8 @@ impl Judge for VlmJudge {
                     }
                 }
             }
-            let target = cfg.target.to_lowercase();
-            rating.target_in_guesses = rating.guesses.iter().any(|g| {
-                let g = g.to_lowercase();
-                g.contains(&target) || (!g.is_empty() && target.contains(&g))
-            });
+            rating.target_rank = target_rank(&cfg.target, &rating.guesses);
+            rating.target_in_guesses = rating.target_rank.is_some();
             rating.stats = asker.stats;
             transcript.extend(asker.transcript);
             rating
@@ -230,5 +276,49 @@ impl Judge for VlmJudge {
             transcript.extend(asker.transcript);
             out
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_target_is_found_among_the_guesses() {
+        let g = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(target_rank("giraffe", &g(&["chair", "A Giraffe"])), Some(2));
+        assert_eq!(target_rank("letter U", &g(&["U", "magnet"])), Some(1));
+        assert_eq!(target_rank("giraffe", &g(&["", "horse"])), None);
+    }
+
+    /// A round is asked for when the target is not the first guess or the score is
+    /// below 4, and not when there is nothing to go on.
+    #[test]
+    fn a_miss_is_a_wrong_first_guess_or_a_low_score() {
+        let rating = |guesses: &[&str], score: Option<u8>| {
+            let guesses: Vec<String> = guesses.iter().map(|s| s.to_string()).collect();
+            Rating {
+                target_rank: target_rank("giraffe", &guesses),
+                guesses,
+                score,
+                ..Rating::default()
+            }
+        };
+        assert_eq!(rating(&["giraffe", "horse"], Some(4)).miss("giraffe"), None);
+        assert_eq!(
+            rating(&["chair", "giraffe"], Some(4))
+                .miss("giraffe")
+                .as_deref(),
+            Some("the first guess was \"chair\", the target only guess 2")
+        );
+        assert_eq!(
+            rating(&["giraffe"], Some(3)).miss("giraffe").as_deref(),
+            Some("rated 3 of 5")
+        );
+        assert_eq!(
+            rating(&["bench"], Some(2)).miss("giraffe").as_deref(),
+            Some("the first guess was \"bench\", the target not among the guesses; rated 2 of 5")
+        );
+        assert_eq!(rating(&[], None).miss("giraffe"), None);
     }
 }

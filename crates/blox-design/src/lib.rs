@@ -11,8 +11,12 @@
 //! A [`Judge`] ([`VlmJudge`]) rates each design 1-5 from its render
 //! (describe-and-guess first, then the rubric), and the selection keeps robust
 //! designs (else stable ones), then the top rating, then runs a knockout
-//! judged in both orders ([`select`](select::select)). Everything is written to a run
-//! folder ([`RunFolder`]) as it finishes.
+//! judged in both orders ([`select`](select::select)). Beyond the paper, a candidate
+//! whose renders a viewer does not recognise (the target not the first blind guess,
+//! or a rating below 4) gets up to `look_rounds` look-and-revise rounds: the
+//! pictures, the guesses and the reason go back to the designer, the revision is
+//! checked like any design, and the judge keeps whichever of the two it prefers in
+//! both orders. Everything is written to a run folder ([`RunFolder`]) as it finishes.
 //!
 //! Nothing here hard-codes an answer: without a model there is no design.
 
@@ -28,9 +32,9 @@ pub mod run;
 pub mod select;
 pub mod views;
 
-pub use config::{DesignConfig, MAX_CANDIDATES, Temperatures};
-pub use designer::{CandidateJob, Designer, Draft, VlmDesigner};
+pub use config::{DesignConfig, MAX_CANDIDATES, MAX_LOOK_ROUNDS, Temperatures};
+pub use designer::{CandidateJob, Designer, Draft, LookRequest, VlmDesigner};
 pub use judge::{Judge, Rating, VlmJudge};
 pub use progress::{Progress, Silent};
-pub use report::{CacheInfo, CandidateReport, RunReport};
+pub use report::{CacheInfo, CandidateReport, LookRecord, RunReport};
 pub use run::{RunError, RunFolder, RunSetup, run_design, summary_json};

@@ -18,8 +18,12 @@
 //!   tips, and/or the step at which the structure falls when its blocks land a
 //!   little off; two side views with the weak block red; a revision that keeps the
 //!   look.
-//! - rate (two turns): first describe an image and guess what it is, not knowing the
-//!   target; then rate the resemblance to the target on a 1-5 rubric.
+//! - rate (two turns): first describe two views (iso and front) and guess what it is,
+//!   not knowing the target; then rate the resemblance to the target on a 1-5 rubric.
+//! - revise (look and revise, beyond the paper): back in the design conversation,
+//!   the two views of the current design, what a viewer who did not know the target
+//!   saw and guessed, the rating and its reason, and a request for a revision that
+//!   reads more clearly as the target and keeps every block standing.
 //! - compare: which of two images looks more like the target.
 //!
 //! Every user prompt starts with a heading line `# Step: <stage>` ([`Stage::heading`])
@@ -38,9 +42,26 @@ pub enum Stage {
     Positions,
     Repair,
     Feedback,
+    Revise,
     RateDescribe,
     RateScore,
     Compare,
+}
+
+impl Stage {
+    /// Every stage, in the order a candidate meets them.
+    pub const ALL: [Stage; 10] = [
+        Stage::Describe,
+        Stage::Plan,
+        Stage::Order,
+        Stage::Positions,
+        Stage::Repair,
+        Stage::Feedback,
+        Stage::Revise,
+        Stage::RateDescribe,
+        Stage::RateScore,
+        Stage::Compare,
+    ];
 }
 
 impl Stage {
@@ -52,6 +73,7 @@ impl Stage {
             Stage::Positions => "positions",
             Stage::Repair => "repair",
             Stage::Feedback => "feedback",
+            Stage::Revise => "revise",
             Stage::RateDescribe => "rate-describe",
             Stage::RateScore => "rate-score",
             Stage::Compare => "compare",
@@ -65,19 +87,7 @@ impl Stage {
     pub fn of_prompt(text: &str) -> Option<Stage> {
         let first = text.lines().next()?.trim();
         let name = first.strip_prefix("# Step: ")?;
-        [
-            Stage::Describe,
-            Stage::Plan,
-            Stage::Order,
-            Stage::Positions,
-            Stage::Repair,
-            Stage::Feedback,
-            Stage::RateDescribe,
-            Stage::RateScore,
-            Stage::Compare,
-        ]
-        .into_iter()
-        .find(|s| s.name() == name.trim())
+        Stage::ALL.into_iter().find(|s| s.name() == name.trim())
     }
 }
 
@@ -107,7 +117,9 @@ pub fn json_lines(v: &serde_json::Value) -> String {
     }
 }
 
-/// The system message of the design conversations.
+/// The system message of the design conversations: the world, and the answers to
+/// what a model has to guess otherwise (which side is the front, what yaw 0 means,
+/// whether faces may touch, whether friction holds, what the colours are for).
 pub fn system_design() -> String {
     "You are a designer of small block structures that a robot arm builds on a table. \
 All lengths are millimetres and all angles degrees. The table top is the plane z = 0 with x and y \
@@ -115,14 +127,35 @@ lying on it; keep the structure centred near x = 0, y = 0. The robot lowers the 
 time in the order of your list, straight down, so each block comes to rest either on the table or \
 on the highest earlier block under its footprint: you choose each block's x, y and yaw, and its \
 height follows from the order. A structure is good when it clearly looks like the requested object \
-and every block stays where it was put at every step of the build."
+and every block stays where it was put at every step of the build.\n\
+Conventions: the viewer stands on the -y side, so the front view looks along +y with +x to the \
+right and z up; the side of the object people should see (for an animal or a vehicle usually its \
+profile, its length along x) faces -y. The side view looks along -x with +y to the right; the iso \
+view looks down from the +x, -y side. A block's \
+position is the centre of its footprint. At yaw 0 a block's written x dimension lies along world x \
+and its y dimension along world y; yaw 90 swaps them. Blocks may touch: faces in contact are fine \
+and need no gap, but blocks must not overlap. The simulation has gravity and friction \
+(coefficient about 0.5 between blocks), so a block stays where it rests as long as its centre of \
+mass is over what supports it. Every picture shows the blocks in the colours you give them, and \
+colour is a strong cue for a viewer: give each part the colour the real object has."
         .to_owned()
 }
 
-/// Step 1: a qualitative description of a block model of `target`.
-pub fn describe(target: &str) -> String {
+/// Step 1: a qualitative description of a block model of `target`. With `of`
+/// (candidate k of n, n > 1) the model is told it is one of several independent
+/// designers, so that the candidates differ.
+pub fn describe(target: &str, of: Option<(usize, usize)>) -> String {
+    let several = match of {
+        Some((k, n)) if n > 1 => format!(
+            "\nYou are designer {} of {n}, working independently on the same object; the best \
+design will be chosen, so pick a clear and recognisable take of your own (a pose, a view, which \
+features to stress) rather than the most obvious one.",
+            k + 1
+        ),
+        _ => String::new(),
+    };
     format!(
-        "{}\nWe will build a block model of: \"{target}\".\n\
+        "{}\nWe will build a block model of: \"{target}\".{several}\n\
 Describe in one short paragraph (at most 120 words) what a simple model of it made of a few \
 blocks should look like: the handful of parts that make it recognisable, their rough proportions, \
 and how they sit relative to each other. Keep it small: about 5 to 15 blocks of a few centimetres. \
@@ -415,12 +448,78 @@ look like a {}.",
     )
 }
 
-/// Rating turn 1: describe and guess, without the target.
+/// What a look-and-revise request says: how a viewer who was not told the target
+/// read the current design.
+#[derive(Clone, Debug)]
+pub struct LookFacts {
+    pub target: String,
+    /// The current design with z (see [`FeedbackContext::design_json`]).
+    pub design_json: String,
+    pub description: Option<String>,
+    pub guesses: Vec<String>,
+    /// Where the target is among the guesses (1 = first), if it is.
+    pub target_rank: Option<usize>,
+    pub score: Option<u8>,
+    pub reason: Option<String>,
+}
+
+/// Look and revise: back in the design conversation, the two views of the current
+/// design, what a viewer saw and guessed without knowing the target, the rating,
+/// and a request for a revision that reads more clearly and keeps standing.
+pub fn look_revise(f: &LookFacts) -> String {
+    let t = &f.target;
+    let mut s = format!(
+        "{}\nThis is your current design, in build order, with the height z (mm) each block's \
+centre reached when it was dropped:\n```json\n{}\n```\nIt stands. We showed it to a viewer who \
+was not told what it is meant to be. {TWO_VIEWS}",
+        Stage::Revise.heading(),
+        f.design_json
+    );
+    if let Some(d) = &f.description {
+        s.push_str(&format!("\nThey described it as: \"{d}\""));
+    }
+    if !f.guesses.is_empty() {
+        let list: Vec<String> = f.guesses.iter().map(|g| format!("\"{g}\"")).collect();
+        s.push_str(&format!(
+            "\nTheir guesses, the most likely first: {}.",
+            list.join(", ")
+        ));
+    }
+    s.push_str(&match f.target_rank {
+        Some(1) => format!(" A {t} was their first guess."),
+        Some(r) => format!(" A {t} was only their guess number {r}."),
+        None => format!(" A {t} was not among them."),
+    });
+    if let Some(score) = f.score {
+        s.push_str(&format!(
+            "\nTold that it is meant to be a {t}, they rated the resemblance {score} of 5"
+        ));
+        match &f.reason {
+            Some(r) => s.push_str(&format!(": \"{r}\"")),
+            None => s.push('.'),
+        }
+    }
+    s.push_str(&format!(
+        "\nRevise the design so that a viewer recognises a {t} at first sight: change what made \
+them think of something else, make the features that identify a {t} clearer (their size, \
+proportions, placement and colour), and keep the parts that already read well. Every block must \
+still rest on the table or on earlier blocks under it, with its centre over its support, so that \
+it stands at every step of the build. {}",
+        design_format()
+    ));
+    s
+}
+
+/// What the two pictures of a design are (rating and look-and-revise).
+pub const TWO_VIEWS: &str = "Image 1 shows it from above at an angle (iso view) and image 2 \
+straight from the front (front view, looking along +y, x to the right, z up).";
+
+/// Rating turn 1: describe and guess, without the target, from two views.
 pub fn rate_describe() -> String {
     format!(
-        "{}\nThe image shows a structure built from blocks. Describe what you see in two or \
-three sentences. Then give 10 guesses of what object it is meant to be, the most likely first. \
-Answer in JSON: {{\"description\": \"...\", \"guesses\": [\"...\", ...]}}",
+        "{}\nThe images show one structure built from blocks. {TWO_VIEWS} Describe what you see in \
+two or three sentences. Then give 10 guesses of what object it is meant to be, the most likely \
+first. Answer in JSON: {{\"description\": \"...\", \"guesses\": [\"...\", ...]}}",
         Stage::RateDescribe.heading()
     )
 }
@@ -470,7 +569,8 @@ mod tests {
     #[test]
     fn headings_round_trip() {
         for s in [
-            describe("x"),
+            describe("x", None),
+            look_revise(&look_facts()),
             plan("{}"),
             order(),
             positions(),
@@ -574,6 +674,79 @@ do not stand: in 1 of 4 tries, something falls once block 2 (\"hook\") is placed
             "{fragile}"
         );
         assert!(fragile.contains("with block \"hook\" in red"));
+    }
+
+    fn look_facts() -> LookFacts {
+        LookFacts {
+            target: "giraffe".into(),
+            design_json: "[\"design\"]".into(),
+            description: Some("A flat top on legs.".into()),
+            guesses: vec!["table".into(), "giraffe".into()],
+            target_rank: Some(2),
+            score: Some(3),
+            reason: None,
+        }
+    }
+
+    /// The questions a capable model asked while designing (issue 15) are answered
+    /// up front: the front and the views, yaw, touching faces, friction, colour.
+    #[test]
+    fn the_system_prompt_answers_the_models_questions() {
+        let s = system_design();
+        for needle in [
+            "the viewer stands on the -y side, so the front view looks along +y with +x to the right and z up",
+            "for an animal or a vehicle usually its profile, its length along x) faces -y",
+            "At yaw 0 a block's written x dimension lies along world x and its y dimension along world y; yaw 90 swaps them.",
+            "Blocks may touch: faces in contact are fine and need no gap, but blocks must not overlap.",
+            "The simulation has gravity and friction (coefficient about 0.5 between blocks)",
+            "colour is a strong cue for a viewer",
+        ] {
+            assert!(s.contains(needle), "{needle:?}");
+        }
+        // The friction the prompt states is the simulator's.
+        assert_eq!(blox_sim::PhysicsParams::default().friction, 0.5);
+    }
+
+    /// Candidates are told they are one of several (so they differ); one alone is not.
+    #[test]
+    fn candidates_are_told_they_are_one_of_several() {
+        assert!(
+            describe("giraffe", Some((2, 10)))
+                .contains("You are designer 3 of 10, working independently on the same object")
+        );
+        assert!(!describe("giraffe", Some((0, 1))).contains("designer"));
+        assert_eq!(describe("g", None), describe("g", Some((0, 1))));
+    }
+
+    /// The rating sees two views and says which is which.
+    #[test]
+    fn the_rating_names_its_two_views() {
+        let r = rate_describe();
+        assert!(r.contains(
+            "Image 1 shows it from above at an angle (iso view) and image 2 straight from the front"
+        ));
+        assert!(r.contains("10 guesses"));
+    }
+
+    #[test]
+    fn look_revise_says_what_the_viewer_saw() {
+        let p = look_revise(&look_facts());
+        assert_eq!(Stage::of_prompt(&p), Some(Stage::Revise));
+        for needle in [
+            "They described it as: \"A flat top on legs.\"",
+            "Their guesses, the most likely first: \"table\", \"giraffe\". A giraffe was only their guess number 2.",
+            "they rated the resemblance 3 of 5.",
+            "keep the parts that already read well",
+            "so that it stands at every step of the build",
+        ] {
+            assert!(p.contains(needle), "{needle:?} in {p}");
+        }
+        assert!(p.ends_with(design_format()));
+        let missing = look_revise(&LookFacts {
+            target_rank: None,
+            ..look_facts()
+        });
+        assert!(missing.contains("A giraffe was not among them."));
     }
 
     #[test]

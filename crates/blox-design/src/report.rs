@@ -70,6 +70,10 @@ pub struct FeedbackRecord {
     pub robust_after: Option<bool>,
     /// What the static-equilibrium analysis added to the feedback (may be empty).
     pub static_notes: Vec<String>,
+    /// The look-and-revise round whose revision this round corrected (`None`: the
+    /// first design).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub look_round: Option<usize>,
 }
 
 impl FeedbackRecord {
@@ -91,8 +95,40 @@ impl FeedbackRecord {
             stable_after: None,
             robust_after: None,
             static_notes: Vec::new(),
+            look_round: None,
         }
     }
+}
+
+/// One look-and-revise round of a candidate.
+#[derive(Clone, Debug, Serialize)]
+pub struct LookRecord {
+    pub round: usize,
+    /// Why the round was asked for ([`Rating::miss`]).
+    pub why: String,
+    /// The blind guesses and the rating of the design before the round.
+    pub guesses_before: Vec<String>,
+    pub target_rank_before: Option<usize>,
+    pub rating_before: Option<u8>,
+    /// The revision's standing ("unstable", "stable", "robust"); `None` when no
+    /// usable revision came.
+    pub standing_after: Option<String>,
+    pub guesses_after: Vec<String>,
+    pub target_rank_after: Option<usize>,
+    pub rating_after: Option<u8>,
+    /// The comparison of the two in both orders.
+    pub votes_before: u32,
+    pub votes_after: u32,
+    pub decided_by: Option<String>,
+    /// Whether the revision replaced the design.
+    pub revision_kept: bool,
+    /// What happened, in words.
+    pub outcome: String,
+    /// Requests of this round (revision, its repairs and feedback, rating,
+    /// comparison).
+    pub calls: u32,
+    /// Pictures in the candidate folder: before and after, iso and front.
+    pub images: Vec<String>,
 }
 
 /// The final check of a candidate's design.
@@ -121,6 +157,9 @@ pub struct CandidateReport {
     pub stages: Vec<StageRecord>,
     pub repairs: u32,
     pub feedback: Vec<FeedbackRecord>,
+    /// Look-and-revise rounds made (at most the run's `look_rounds`).
+    pub look_rounds: usize,
+    pub look: Vec<LookRecord>,
     pub stability: Option<StabilitySummary>,
     /// The robustness verdict of the final design (also in its design.json).
     pub robustness: Option<RobustnessSummary>,
@@ -163,6 +202,9 @@ pub struct Totals {
     pub stable_candidates: usize,
     /// Stable and robust.
     pub robust_candidates: usize,
+    /// Look-and-revise rounds of every candidate, and those whose revision was kept.
+    pub look_rounds: usize,
+    pub look_revisions_kept: usize,
     pub wall_seconds: f64,
 }
 
@@ -192,6 +234,7 @@ pub struct RunReport {
     pub temperatures: Temperatures,
     pub max_repairs: usize,
     pub max_feedback_rounds: usize,
+    pub max_look_rounds: usize,
     pub image_size: u32,
     pub cache: CacheInfo,
     pub candidates: Vec<CandidateReport>,
@@ -261,18 +304,18 @@ impl RunReport {
         let _ = writeln!(s, "## Candidates\n");
         let _ = writeln!(
             s,
-            "| # | status | blocks | repairs | feedback rounds | stable | robust | least margin | badness | rating | guessed | calls | cache hits | tokens |"
+            "| # | status | blocks | repairs | feedback rounds | look rounds | stable | robust | least margin | badness | rating | guessed | calls | cache hits | tokens |"
         );
         let _ = writeln!(
             s,
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
         );
         for c in &self.candidates {
             let st = c.stability.as_ref();
             let rb = c.robustness.as_ref();
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 c.index,
                 if c.status == "ok" {
                     "ok".to_owned()
@@ -282,6 +325,7 @@ impl RunReport {
                 st.map_or("-".into(), |x| x.blocks.to_string()),
                 c.repairs,
                 c.feedback.len(),
+                c.look_rounds,
                 st.map_or("-", |x| if x.stable { "yes" } else { "no" }),
                 rb.map_or("-", |x| if x.robust { "yes" } else { "no" }),
                 rb.and_then(|x| x.least_static_margin)
@@ -325,10 +369,37 @@ impl RunReport {
                     ),
                     _ => String::new(),
                 };
+                let look = f
+                    .look_round
+                    .map_or(String::new(), |r| format!(" of look-and-revise round {r}"));
                 let _ = writeln!(
                     s,
-                    "- candidate {k}, round {} ({}): {}{after}",
+                    "- candidate {k}, round {}{look} ({}): {}{after}",
                     f.round, f.reason, f.outcome
+                );
+            }
+        }
+        let looks: Vec<(usize, &LookRecord)> = self
+            .candidates
+            .iter()
+            .flat_map(|c| c.look.iter().map(move |l| (c.index, l)))
+            .collect();
+        if !looks.is_empty() {
+            let _ = writeln!(s, "\n## Look and revise\n");
+            let guesses = |g: &[String]| g.iter().take(3).cloned().collect::<Vec<_>>().join(", ");
+            for (k, l) in looks {
+                let _ = writeln!(
+                    s,
+                    "- candidate {k}, round {} ({}): guesses before: {}; after: {}; {}",
+                    l.round,
+                    l.why,
+                    guesses(&l.guesses_before),
+                    if l.guesses_after.is_empty() {
+                        "-".to_owned()
+                    } else {
+                        guesses(&l.guesses_after)
+                    },
+                    l.outcome
                 );
             }
         }

@@ -7,7 +7,9 @@
 //! DIR/blockset.json              the block set used
 //! DIR/candidates/K/              K = 0, 1, ...: design.json (form b, z from the drop, types,
 //!                                "stable", "robustness": the verdict in short),
-//!                                iso.png x.png y.png after.png, feedback-R-{x,y,after}.png,
+//!                                iso.png x.png y.png (front) after.png,
+//!                                feedback-R-{x,y,after}.png, look-L-{before,after}-{iso,front}.png
+//!                                (look-and-revise round L; its feedback look-L-feedback-R-*.png),
 //!                                transcript.md (+ images/), result.json
 //! DIR/knockout/transcript.md     the comparisons
 //! DIR/best/design.json, iso.png  the selected design
@@ -21,11 +23,14 @@
 
 use crate::ask::CallStats;
 use crate::config::DesignConfig;
-use crate::designer::{CandidateJob, Designer, Draft};
+use crate::designer::{CandidateJob, Designer, Draft, LookRequest};
 use crate::judge::{Judge, Rating};
 use crate::progress::Progress;
-use crate::report::{BestSummary, CacheInfo, CandidateReport, RunReport, StabilitySummary, Totals};
-use crate::select::{Contender, select};
+use crate::prompts::{LookFacts, json_lines};
+use crate::report::{
+    BestSummary, CacheInfo, CandidateReport, LookRecord, RunReport, StabilitySummary, Totals,
+};
+use crate::select::{Contender, judge_pair, select};
 use crate::views::{Checked, Standing, check_design, render_poses, render_view};
 use blox_equilibrium::{RobustnessSummary, check_robust};
 use blox_render::{Style, View};
@@ -241,9 +246,9 @@ pub async fn run_design(setup: RunSetup, folder: RunFolder) -> Result<RunReport,
             let k = f.report.index;
             renders.spawn(crate::views::cpu(move || {
                 let st = Style::Design;
+                // y.png (the front view) was written with the rating.
                 let out = [
                     ("x.png", render_view(&blocks, &st, View::X, size)),
-                    ("y.png", render_view(&blocks, &st, View::Y, size)),
                     ("after.png", render_poses(&blocks, &poses, None, size)),
                 ];
                 (k, out)
@@ -352,6 +357,11 @@ fn totals(shared: &Shared, cands: &[CandidateReport], sel: Option<&CallStats>) -
                     && c.robustness.as_ref().is_some_and(|r| r.robust)
             })
             .count(),
+        look_rounds: cands.iter().map(|c| c.look_rounds).sum(),
+        look_revisions_kept: cands
+            .iter()
+            .map(|c| c.look.iter().filter(|l| l.revision_kept).count())
+            .sum(),
         wall_seconds: shared.started.elapsed().as_secs_f64(),
     }
 }
@@ -391,6 +401,7 @@ fn write_report(
         temperatures: cfg.temperatures,
         max_repairs: cfg.max_repairs,
         max_feedback_rounds: cfg.max_feedback_rounds,
+        max_look_rounds: cfg.look_rounds,
         image_size: cfg.image_size,
         cache: shared.setup.cache.clone(),
         totals: totals(shared, &cands, selection.as_ref().map(|s| &s.stats)),
@@ -419,6 +430,8 @@ fn failed_report(k: usize, reason: String, draft: Draft, seconds: f64) -> Candid
         repairs: draft.stages.iter().map(|s| s.repairs).sum(),
         stages: draft.stages,
         feedback: draft.feedback,
+        look_rounds: 0,
+        look: Vec::new(),
         stability: None,
         robustness: None,
         robustness_error: None,
@@ -501,47 +514,154 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
             crate::views::cpu(move || check_design(&design, &params)).await
         }
     };
-    let mut checked = checked;
-    let robustness = match checked.robustness.take() {
-        Some(r) => r.map(|r| r.summary(&checked.design.blocks)),
-        None => match recorded_robustness(&checked.design) {
-            Some(s) => Ok(s),
-            None => {
-                progress.candidate(k, "judging robustness");
-                let b = checked.design.blocks.clone();
-                let (p, o) = (cfg.physics.clone(), cfg.robust_options());
-                crate::views::cpu(move || {
-                    check_robust(&b, &p, &o)
-                        .map(|r| r.summary(&b))
-                        .map_err(|e| e.to_string())
-                })
-                .await
+    let mut current = judge_design(&shared, k, "", checked, &mut transcript).await;
+    // Calls of the first rating; those of the look rounds go into `draft.stats`.
+    let first_rating_stats = current.rating.stats;
+    let mut look = Vec::new();
+    let mut conversation = std::mem::take(&mut draft.conversation);
+    for round in 1..=cfg.look_rounds {
+        let Some(why) = current.rating.miss(&cfg.target) else {
+            break;
+        };
+        let (Ok(iso), Ok(front)) = (&current.iso, &current.front) else {
+            break;
+        };
+        progress.candidate(k, &format!("look {round}: {why}"));
+        let request = LookRequest {
+            round,
+            conversation: conversation.clone(),
+            facts: LookFacts {
+                target: cfg.target.clone(),
+                design_json: json_lines(&current.checked.design.to_value()["blocks"]),
+                description: current.rating.description.clone(),
+                guesses: current.rating.guesses.clone(),
+                target_rank: current.rating.target_rank,
+                score: current.rating.score,
+                reason: current.rating.reason.clone(),
+            },
+            views: vec![iso.clone(), front.clone()],
+        };
+        let Some(mut revision) = setup.designer.revise(&job, request).await else {
+            break; // this designer does not revise
+        };
+        let mut rec = LookRecord {
+            round,
+            why,
+            guesses_before: current.rating.guesses.clone(),
+            target_rank_before: current.rating.target_rank,
+            rating_before: current.rating.score,
+            standing_after: None,
+            guesses_after: Vec::new(),
+            target_rank_after: None,
+            rating_after: None,
+            votes_before: 0,
+            votes_after: 0,
+            decided_by: None,
+            revision_kept: false,
+            outcome: String::new(),
+            calls: revision.stats.calls,
+            images: Vec::new(),
+        };
+        for (view, png) in [("iso", iso), ("front", front)] {
+            let name = format!("look-{round}-before-{view}.png");
+            shared.folder.write(&dir.join(&name), png)?;
+            known.insert(image_digest(png), name.clone());
+            rec.images.push(name.clone());
+            files.push(name);
+        }
+        for (name, png) in std::mem::take(&mut revision.images) {
+            shared.folder.write(&dir.join(&name), &png)?;
+            known.insert(image_digest(&png), name.clone());
+            files.push(name);
+        }
+        transcript.extend(std::mem::take(&mut revision.transcript));
+        draft.stages.append(&mut revision.stages);
+        draft.feedback.append(&mut revision.feedback);
+        draft.stats.add(&revision.stats);
+        let (Some(_), Some(checked)) = (revision.design.take(), revision.checked.take()) else {
+            rec.outcome = format!(
+                "no usable revision ({}); previous design kept",
+                revision.failure.as_deref().unwrap_or("no design")
+            );
+            look.push(rec);
+            break;
+        };
+        let tag = format!("look-{round} ");
+        let after = judge_design(&shared, k, &tag, checked, &mut transcript).await;
+        rec.calls += after.rating.stats.calls;
+        draft.stats.add(&after.rating.stats);
+        rec.standing_after = Some(after.standing().name().to_owned());
+        rec.guesses_after = after.rating.guesses.clone();
+        rec.target_rank_after = after.rating.target_rank;
+        rec.rating_after = after.rating.score;
+        for (view, png) in [("iso", &after.iso), ("front", &after.front)] {
+            if let Ok(png) = png {
+                let name = format!("look-{round}-after-{view}.png");
+                shared.folder.write(&dir.join(&name), png)?;
+                known.insert(image_digest(png), name.clone());
+                rec.images.push(name.clone());
+                files.push(name);
             }
-        },
-    };
-    let (robustness, robustness_error) = match robustness {
-        Ok(s) => (Some(s), None),
-        Err(e) => (None, Some(e)),
-    };
+        }
+        if after.standing() < current.standing() {
+            // The revision must keep every block standing (and robust if it was).
+            rec.outcome = format!(
+                "previous design kept: the revision is {} where the design was {}",
+                after.standing().name(),
+                current.standing().name()
+            );
+            look.push(rec);
+            break;
+        }
+        let (Some(before_c), Some(after_c)) = (current.contender(0), after.contender(1)) else {
+            rec.outcome = "previous design kept: the revision could not be drawn".into();
+            look.push(rec);
+            break;
+        };
+        progress.candidate(k, &format!("look {round}: comparing"));
+        let (m, t, stats) = judge_pair(
+            setup.judge.as_ref(),
+            round,
+            &format!("look-{round}"),
+            ["before", "after"],
+            &before_c,
+            &after_c,
+        )
+        .await;
+        transcript.extend(t);
+        rec.calls += stats.calls;
+        draft.stats.add(&stats);
+        rec.votes_before = m.votes_a;
+        rec.votes_after = m.votes_b;
+        rec.decided_by = Some(m.decided_by.clone());
+        if m.winner == 1 {
+            rec.revision_kept = true;
+            rec.outcome = format!(
+                "revision kept (votes {}-{} for it, {})",
+                m.votes_b, m.votes_a, m.decided_by
+            );
+            look.push(rec);
+            current = after;
+            conversation = revision.conversation;
+        } else {
+            rec.outcome = format!(
+                "previous design kept (votes {}-{} for it, {})",
+                m.votes_a, m.votes_b, m.decided_by
+            );
+            look.push(rec);
+            // The same request would get the same revision: no further round.
+            break;
+        }
+    }
+    let Judged {
+        checked,
+        robustness,
+        robustness_error,
+        iso,
+        front,
+        rating,
+    } = current;
     let robust = robustness.as_ref().is_some_and(|r| r.robust);
-    let size = cfg.image_size;
-    let iso = match checked.iso_png.take() {
-        Some(r) => r,
-        None => {
-            let b = checked.design.blocks.clone();
-            crate::views::cpu(move || render_view(&b, &Style::Design, View::Iso, size)).await
-        }
-    };
-    let rating = match &iso {
-        Ok(png) => {
-            progress.candidate(k, "rating");
-            setup.judge.rate(k, png, &mut transcript).await
-        }
-        Err(e) => Rating {
-            error: Some(format!("cannot render the iso view: {e}")),
-            ..Rating::default()
-        },
-    };
     let mut design_out = checked.design.clone();
     design_out.name = Some(cfg.target.clone());
     design_out.metadata.insert("candidate".into(), json!(k));
@@ -556,14 +676,16 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         .folder
         .write(&dir.join("design.json"), design_json.as_bytes())?;
     files.push("design.json".into());
-    if let Ok(png) = &iso {
-        shared.folder.write(&dir.join("iso.png"), png)?;
-        known.insert(image_digest(png), "iso.png".into());
-        files.push("iso.png".into());
+    for (name, png) in [("iso.png", &iso), ("y.png", &front)] {
+        if let Ok(png) = png {
+            shared.folder.write(&dir.join(name), png)?;
+            known.entry(image_digest(png)).or_insert(name.into());
+            files.push(name.into());
+        }
     }
     write_transcript(&dir, &transcript, k, &known, &mut files)?;
     let mut stats = draft.stats;
-    stats.add(&rating.stats);
+    stats.add(&first_rating_stats);
     let st = summary(&checked);
     let status = format!(
         "done: {}, rating {}",
@@ -579,6 +701,8 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         repairs: draft.stages.iter().map(|s| s.repairs).sum(),
         stages: draft.stages,
         feedback: draft.feedback,
+        look_rounds: look.len(),
+        look,
         stability: Some(st),
         robustness,
         robustness_error,
@@ -612,6 +736,106 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         design_json: Some(design_json),
         blocks: Some((checked.design.blocks, after)),
     })
+}
+
+/// A checked design with what the run knows of it: the robustness verdict, the two
+/// views the judge sees, and the rating.
+struct Judged {
+    checked: Checked,
+    robustness: Option<RobustnessSummary>,
+    robustness_error: Option<String>,
+    iso: Result<Vec<u8>, String>,
+    front: Result<Vec<u8>, String>,
+    rating: Rating,
+}
+
+impl Judged {
+    fn robust(&self) -> bool {
+        self.robustness.as_ref().is_some_and(|r| r.robust)
+    }
+    fn standing(&self) -> Standing {
+        Standing::of(self.checked.stable(), self.robust())
+    }
+    /// As the selection sees it, under `index` (`None` without an iso view).
+    fn contender(&self, index: usize) -> Option<Contender> {
+        Some(Contender {
+            index,
+            rating: self.rating.score,
+            stable: self.checked.stable(),
+            robust: self.robust(),
+            badness: self.checked.badness,
+            moved_blocks: self.checked.moved_blocks,
+            iso_png: Arc::new(self.iso.as_ref().ok()?.clone()),
+        })
+    }
+}
+
+/// The robustness verdict (the designer's, else recorded in the design, else judged
+/// now), the iso and front views, and the judge's rating from both (`tag` prefixes
+/// the transcript labels).
+async fn judge_design(
+    shared: &Shared,
+    k: usize,
+    tag: &str,
+    mut checked: Checked,
+    transcript: &mut Transcript,
+) -> Judged {
+    let setup = &shared.setup;
+    let cfg = &setup.config;
+    let progress = &setup.progress;
+    let robustness = match checked.robustness.take() {
+        Some(r) => r.map(|r| r.summary(&checked.design.blocks)),
+        None => match recorded_robustness(&checked.design) {
+            Some(s) => Ok(s),
+            None => {
+                progress.candidate(k, &format!("{tag}judging robustness"));
+                let b = checked.design.blocks.clone();
+                let (p, o) = (cfg.physics.clone(), cfg.robust_options());
+                crate::views::cpu(move || {
+                    check_robust(&b, &p, &o)
+                        .map(|r| r.summary(&b))
+                        .map_err(|e| e.to_string())
+                })
+                .await
+            }
+        },
+    };
+    let (robustness, robustness_error) = match robustness {
+        Ok(s) => (Some(s), None),
+        Err(e) => (None, Some(e)),
+    };
+    let size = cfg.image_size;
+    let iso = match checked.iso_png.take() {
+        Some(r) => r,
+        None => {
+            let b = checked.design.blocks.clone();
+            crate::views::cpu(move || render_view(&b, &Style::Design, View::Iso, size)).await
+        }
+    };
+    let b = checked.design.blocks.clone();
+    let front = crate::views::cpu(move || render_view(&b, &Style::Design, View::Y, size)).await;
+    let rating = match &iso {
+        Ok(png) => {
+            progress.candidate(k, &format!("{tag}rating"));
+            let mut views: Vec<&[u8]> = vec![png];
+            if let Ok(f) = &front {
+                views.push(f);
+            }
+            setup.judge.rate(k, tag, &views, transcript).await
+        }
+        Err(e) => Rating {
+            error: Some(format!("cannot render the iso view: {e}")),
+            ..Rating::default()
+        },
+    };
+    Judged {
+        checked,
+        robustness,
+        robustness_error,
+        iso,
+        front,
+        rating,
+    }
 }
 
 /// The robustness verdict a designer recorded in its design (`metadata.robustness`,

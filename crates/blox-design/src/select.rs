@@ -126,14 +126,18 @@ pub struct Selection {
     pub stats: CallStats,
 }
 
-async fn judge_pair(
+/// Judges `a` against `b` in both orders: a knockout match of `round`. `names`
+/// name the two in the transcript labels ("{title}: {a} vs {b}").
+pub(crate) async fn judge_pair(
     judge: &dyn Judge,
     round: usize,
+    title: &str,
+    names: [&str; 2],
     a: &Contender,
     b: &Contender,
 ) -> (Match, Transcript, CallStats) {
-    let la = format!("round {round}: {} vs {}", a.index, b.index);
-    let lb = format!("round {round}: {} vs {}", b.index, a.index);
+    let la = format!("{title}: {} vs {}", names[0], names[1]);
+    let lb = format!("{title}: {} vs {}", names[1], names[0]);
     let (mut ta, mut tb) = (Transcript::default(), Transcript::default());
     let (ab, ba): (Comparison, Comparison) = futures::join!(
         judge.compare(&la, &a.iso_png, &b.iso_png, &mut ta),
@@ -247,9 +251,15 @@ pub async fn select(
             None
         };
         let playing: Vec<&Contender> = alive.iter().filter(|c| Some(c.index) != bye).collect();
+        let title = format!("round {number}");
+        let names: Vec<[String; 2]> = playing
+            .chunks(2)
+            .map(|p| [p[0].index.to_string(), p[1].index.to_string()])
+            .collect();
         let futs = playing
             .chunks(2)
-            .map(|p| judge_pair(judge, number, p[0], p[1]));
+            .zip(&names)
+            .map(|(p, n)| judge_pair(judge, number, &title, [&n[0], &n[1]], p[0], p[1]));
         let results = futures::future::join_all(futs).await;
         let mut next: Vec<Contender> = Vec::new();
         if let Some(b) = bye {
@@ -304,7 +314,8 @@ mod tests {
         fn rate<'a>(
             &'a self,
             _: usize,
-            _: &'a [u8],
+            _: &'a str,
+            _: &'a [&'a [u8]],
             _: &'a mut Transcript,
         ) -> BoxFuture<'a, Rating> {
             Box::pin(async { Rating::default() })

@@ -37,6 +37,8 @@ async fn run_once(url: &str, out: &std::path::Path, cache: &std::path::Path) -> 
     cfg.model = "test-model".into();
     cfg.seed = SEED;
     cfg.image_size = 192;
+    // This test is about stages, faults and the cache (look and revise: its own test).
+    cfg.look_rounds = 0;
     let setup = vlm_setup(vlm, cfg, endpoint, Some(cache), Some(stats.clone()));
     let folder = RunFolder::prepare(out).unwrap();
     let report = run_design(setup, folder).await.unwrap();
@@ -235,7 +237,7 @@ async fn giraffe_run_with_faults_then_a_free_rerun() {
             assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
         }
         match st {
-            Stage::RateDescribe => assert_eq!(r.last_images().len(), 1),
+            Stage::RateDescribe => assert_eq!(r.last_images().len(), 2, "iso and front"),
             Stage::Compare => assert_eq!(r.last_images().len(), 2),
             _ => {}
         }
@@ -356,6 +358,7 @@ async fn a_fragile_design_gets_feedback_and_the_robust_revision_wins() {
     cfg.candidates = 2;
     cfg.seed = SEED;
     cfg.image_size = 96;
+    cfg.look_rounds = 0;
     let setup = vlm_setup(vlm, cfg, server.url(), None, None);
     let out = temp_dir("crane").join("run");
     let report = run_design(setup, RunFolder::prepare(&out).unwrap())

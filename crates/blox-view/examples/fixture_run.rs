@@ -72,7 +72,8 @@ impl Judge for FixtureJudge {
     fn rate<'a>(
         &'a self,
         index: usize,
-        _iso_png: &'a [u8],
+        _tag: &'a str,
+        _views: &'a [&'a [u8]],
         _transcript: &'a mut Transcript,
     ) -> BoxFuture<'a, Rating> {
         Box::pin(async move {

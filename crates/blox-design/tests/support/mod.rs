@@ -140,7 +140,7 @@ pub fn giraffe_script(
                 1 | 3 => Reply::chat(design_answer("giraffe_b")),
                 _ => Reply::chat(design_answer("giraffe_a")),
             },
-            (Stage::Feedback, _) => Reply::chat(design_answer("giraffe_a")),
+            (Stage::Feedback, _) | (Stage::Revise, _) => Reply::chat(design_answer("giraffe_a")),
             (Stage::RateDescribe, _) => {
                 if let Some(img) = r.last_images().first() {
                     s.image_owner.insert(img.clone(), k);

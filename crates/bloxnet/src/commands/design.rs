@@ -41,6 +41,12 @@ pub struct DesignArgs {
     /// Side of the images shown to the model (px).
     #[arg(long, default_value_t = 512)]
     pub image_size: u32,
+    /// Look-and-revise rounds per candidate (0 to 5; 0 turns them off). A design the
+    /// model's blind guesses do not name first (or rated below 4) goes back to its
+    /// designer with the pictures and the guesses; the judge keeps whichever of the
+    /// two it prefers in both orders. Each round costs up to 5 requests plus repairs.
+    #[arg(long, default_value_t = 2)]
+    pub look_rounds: usize,
     /// Print the report summary as JSON (no progress lines).
     #[arg(long)]
     pub json: bool,
@@ -136,6 +142,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
     config.model = args.vlm.model.clone();
     config.seed = args.seed;
     config.image_size = args.image_size;
+    config.look_rounds = args.look_rounds;
     let problems = config.problems();
     if !problems.is_empty() {
         return Err(CliError::Usage(problems.join("; ")));
@@ -186,11 +193,13 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
             None => println!("{}: no candidate produced a design", report.target),
         }
         println!(
-            "{} candidates: {} with a design ({} stable), {} failed; {} calls ({} from the cache), {} HTTP requests, {} tokens spent, {:.1} s; report: {out}/report.md",
+            "{} candidates: {} with a design ({} stable), {} failed; {} look-and-revise rounds ({} revisions kept); {} calls ({} from the cache), {} HTTP requests, {} tokens spent, {:.1} s; report: {out}/report.md",
             report.candidates_requested,
             report.candidates_requested - t.failed_candidates,
             t.stable_candidates,
             t.failed_candidates,
+            t.look_rounds,
+            t.look_revisions_kept,
             t.calls,
             t.cache_hits,
             t.http_requests.unwrap_or(0),
