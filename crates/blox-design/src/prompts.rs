@@ -133,8 +133,11 @@ right and z up; the side of the object people should see (for an animal or a veh
 profile, its length along x) faces -y. The side view looks along -x with +y to the right; the iso \
 view looks down from the +x, -y side. A block's \
 position is the centre of its footprint. At yaw 0 a block's written x dimension lies along world x \
-and its y dimension along world y; yaw 90 swaps them. Blocks may touch: faces in contact are fine \
-and need no gap, but blocks must not overlap. The simulation has gravity and friction \
+and its y dimension along world y; yaw 90 swaps them. A block may rest face to face on the blocks \
+under it, and blocks must never overlap. Blocks standing side by side should not touch: the robot \
+places every block up to about 1 mm off and turned up to about 1 degree, so leave 2 to 5 mm \
+between neighbours (a block that lands on its neighbour's edge tips), and keep every block's \
+centre well inside what supports it. The simulation has gravity and friction \
 (coefficient about 0.5 between blocks), so a block stays where it rests as long as its centre of \
 mass is over what supports it. Every picture shows the blocks in the colours you give them, and \
 colour is a strong cue for a viewer: give each part the colour the real object has."
@@ -338,6 +341,12 @@ when it was dropped:\n```json\n{}\n```\n{finding}",
     s
 }
 
+/// A block as the prompts name it: by name, and by its place in the list counted
+/// from 1 (a model asked whether "block 1" counted from 0 or 1).
+fn block_ref(index: usize, name: &str) -> String {
+    format!("block \"{name}\" (number {} in the list)", index + 1)
+}
+
 /// What the two side views show, with block `red` in red.
 fn side_views(red: &str, before: &str) -> String {
     format!(
@@ -351,14 +360,12 @@ and the others white."
 pub fn feedback(f: &FeedbackFacts) -> String {
     let [dx, dy, dz] = f.displacement_mm;
     let mut finding = format!(
-        "In the physics simulation it does not stand. When block {} (\"{}\") was added, block {} (\"{}\") \
+        "In the physics simulation it does not stand. When {} was added, {} \
 moved by (x {dx:.1}, y {dy:.1}, z {dz:.1}) mm, that is {}, and turned by {:.1} degrees (it ended \
 tilted {:.1} degrees from upright, at yaw {:.0} degrees). A block counts as unstable when it moves \
 more than {:.0} mm or turns more than {:.1} degrees.",
-        f.added_index,
-        f.added_name,
-        f.moved_index,
-        f.moved_name,
+        block_ref(f.added_index, &f.added_name),
+        block_ref(f.moved_index, &f.moved_name),
         direction_words(f.displacement_mm),
         f.rotation_deg,
         f.final_tilt_deg,
@@ -402,7 +409,8 @@ a little off, and this design is not safe against that."
                 " while the structure is being built (right after it is placed)".to_owned()
             }
             Some((i, name)) => format!(
-                " while the structure is being built (once block {i} (\"{name}\") is placed)"
+                " while the structure is being built (once {} is placed)",
+                block_ref(*i, name)
             ),
             None => String::new(),
         };
@@ -416,11 +424,10 @@ a little off, and this design is not safe against that."
             "makes it slide"
         };
         finding.push_str(&format!(
-            " Block {} (\"{}\") is the weakest{building}: its margin is only {m:.2}, that is, a sideways \
+            " Block {} is the weakest{building}: its margin is only {m:.2}, that is, a sideways \
 push of {m:.2} of its weight{towards} (or tilting the table by {:.1} degrees that way) {verb}. A \
 robust design keeps every block's margin at {:.2} or more.",
-            w.index,
-            w.name,
+            block_ref(w.index, &w.name).trim_start_matches("block "),
             w.margin.atan().to_degrees(),
             f.min_margin,
             m = w.margin,
@@ -429,8 +436,13 @@ robust design keeps every block's margin at {:.2} or more.",
     if let Some(j) = &f.jitter {
         finding.push_str(&format!(
             " When every block lands {} mm off and turned by up to {} degrees, the first {} blocks \
-do not stand: in {} of {} tries, something falls once block {} (\"{}\") is placed.",
-            f.jitter_mm, f.jitter_deg, j.n, j.fell, j.copies, j.block_index, j.block_name
+do not stand: in {} of {} tries, something falls once {} is placed.",
+            f.jitter_mm,
+            f.jitter_deg,
+            j.n,
+            j.fell,
+            j.copies,
+            block_ref(j.block_index, &j.block_name)
         ));
     }
     let ask = format!(
@@ -502,9 +514,10 @@ was not told what it is meant to be. {TWO_VIEWS}",
     s.push_str(&format!(
         "\nRevise the design so that a viewer recognises a {t} at first sight: change what made \
 them think of something else, make the features that identify a {t} clearer (their size, \
-proportions, placement and colour), and keep the parts that already read well. Every block must \
-still rest on the table or on earlier blocks under it, with its centre over its support, so that \
-it stands at every step of the build. {}",
+proportions, placement and colour), and keep the parts that already read well; you may add, \
+remove or move blocks. The revision is checked as before: every block must rest on the table or \
+on earlier blocks under it, with its centre well inside its support, and stand at every step of \
+the build even when each block lands 1 mm off. {}",
         design_format()
     ));
     s
@@ -660,8 +673,8 @@ mod tests {
         assert!(!fragile.contains("Image 3"));
         assert!(
             fragile.contains(
-                "Block 2 (\"hook\") is the weakest while the structure is being built (once block 3 \
-(\"boom\") is placed): its margin is only 0.12, that is, a sideways push of 0.12 of its weight \
+                "Block \"hook\" (number 3 in the list) is the weakest while the structure is being \
+built (once block \"boom\" (number 4 in the list) is placed): its margin is only 0.12, that is, a sideways push of 0.12 of its weight \
 towards -y (or tilting the table by 6.8 degrees that way) makes it slide."
             ),
             "{fragile}"
@@ -669,7 +682,8 @@ towards -y (or tilting the table by 6.8 degrees that way) makes it slide."
         assert!(
             fragile.contains(
                 "When every block lands 1 mm off and turned by up to 1 degrees, the first 3 blocks \
-do not stand: in 1 of 4 tries, something falls once block 2 (\"hook\") is placed."
+do not stand: in 1 of 4 tries, something falls once block \"hook\" (number 3 in the list) is \
+placed."
             ),
             "{fragile}"
         );
@@ -697,7 +711,8 @@ do not stand: in 1 of 4 tries, something falls once block 2 (\"hook\") is placed
             "the viewer stands on the -y side, so the front view looks along +y with +x to the right and z up",
             "for an animal or a vehicle usually its profile, its length along x) faces -y",
             "At yaw 0 a block's written x dimension lies along world x and its y dimension along world y; yaw 90 swaps them.",
-            "Blocks may touch: faces in contact are fine and need no gap, but blocks must not overlap.",
+            "A block may rest face to face on the blocks under it, and blocks must never overlap.",
+            "so leave 2 to 5 mm between neighbours (a block that lands on its neighbour's edge tips)",
             "The simulation has gravity and friction (coefficient about 0.5 between blocks)",
             "colour is a strong cue for a viewer",
         ] {
@@ -737,7 +752,8 @@ do not stand: in 1 of 4 tries, something falls once block 2 (\"hook\") is placed
             "Their guesses, the most likely first: \"table\", \"giraffe\". A giraffe was only their guess number 2.",
             "they rated the resemblance 3 of 5.",
             "keep the parts that already read well",
-            "so that it stands at every step of the build",
+            "you may add, remove or move blocks",
+            "stand at every step of the build even when each block lands 1 mm off",
         ] {
             assert!(p.contains(needle), "{needle:?} in {p}");
         }

@@ -18,9 +18,8 @@ use blox_design::{
     summary_json,
 };
 use blox_offline::{FitOptions, OfflineDesigner, OfflineJudge, copy_best_pictures, front_view_iou};
-use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct DesignArgs {
@@ -60,21 +59,18 @@ pub struct DesignArgs {
     pub vlm: VlmArgs,
 }
 
-/// Per-candidate lines on stderr: redrawn in place on a terminal, plain lines
-/// otherwise, nothing under `--json`.
-struct StderrProgress {
-    quiet: bool,
-    tty: bool,
-    state: Mutex<(Vec<String>, bool)>,
-}
+/// Candidates on stderr ([`crate::progress`]): on a terminal a bar of finished
+/// candidates with the latest status beside it; on a pipe one line per status
+/// change; nothing under `--json`.
+struct CandidateProgress(crate::progress::Progress);
 
-impl StderrProgress {
-    fn new(n: usize, quiet: bool) -> StderrProgress {
-        StderrProgress {
+impl CandidateProgress {
+    fn new(n: usize, quiet: bool) -> CandidateProgress {
+        CandidateProgress(crate::progress::Progress::new(
+            Some(n as u64),
+            "candidates",
             quiet,
-            tty: std::io::stderr().is_terminal(),
-            state: Mutex::new((vec!["waiting".into(); n], false)),
-        }
+        ))
     }
 }
 
@@ -89,37 +85,17 @@ fn one_line(s: &str, max: usize) -> String {
     }
 }
 
-impl Progress for StderrProgress {
+impl Progress for CandidateProgress {
     fn candidate(&self, index: usize, status: &str) {
-        if self.quiet {
-            return;
+        let line = format!("candidate {index}: {}", one_line(status, 160));
+        if status.starts_with("done") || status.starts_with("failed") {
+            self.0.item(&line);
+        } else {
+            self.0.status(&line, true);
         }
-        let mut st = self.state.lock().unwrap();
-        let mut err = std::io::stderr().lock();
-        if !self.tty {
-            let _ = writeln!(err, "candidate {index}: {}", one_line(status, 160));
-            return;
-        }
-        if index < st.0.len() {
-            st.0[index] = status.to_owned();
-        }
-        let n = st.0.len();
-        if st.1 {
-            let _ = write!(err, "\x1b[{n}A");
-        }
-        for (k, line) in st.0.iter().enumerate() {
-            let _ = writeln!(err, "\r\x1b[2Kcandidate {k:>2}: {}", one_line(line, 100));
-        }
-        st.1 = true;
     }
     fn note(&self, message: &str) {
-        if self.quiet {
-            return;
-        }
-        let mut st = self.state.lock().unwrap();
-        // Notes come after the candidates; the block above is not redrawn again.
-        st.1 = false;
-        let _ = writeln!(std::io::stderr(), "{message}");
+        self.0.line(message);
     }
 }
 
@@ -159,7 +135,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
     if !args.json {
         eprintln!("designer: vlm ({} at {endpoint})", config.model);
     }
-    let progress = Arc::new(StderrProgress::new(config.candidates, args.json));
+    let progress = Arc::new(CandidateProgress::new(config.candidates, args.json));
     let setup = RunSetup {
         designer: Arc::new(VlmDesigner::new(vlm.clone())),
         judge: Arc::new(VlmJudge::new(vlm, config.clone())),
@@ -262,7 +238,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
     );
     let judge = OfflineJudge::new(designer.scores());
     let config = Arc::new(config);
-    let progress = Arc::new(StderrProgress::new(config.candidates, args.json));
+    let progress = Arc::new(CandidateProgress::new(config.candidates, args.json));
     let setup = RunSetup {
         designer: Arc::new(designer),
         judge: Arc::new(judge),
