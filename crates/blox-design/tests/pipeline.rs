@@ -377,8 +377,9 @@ async fn a_fragile_design_gets_feedback_and_the_robust_revision_wins() {
         let text = fb[0].last_text();
         assert!(text.contains("it stands, but only just"), "{text}");
         assert!(
-            text.contains("Block \"arm\" (number 2 in the list) is the weakest: its margin is only 0.17")
-                && text.contains("a sideways push of 0.17 of its weight towards +x")
+            text.contains(
+                "Block \"arm\" (number 2 in the list) is the weakest: its margin is only 0.17"
+            ) && text.contains("a sideways push of 0.17 of its weight towards +x")
                 && text.contains("tips it over"),
             "{text}"
         );

@@ -23,7 +23,7 @@ pub struct Progress {
 
 impl Progress {
     /// `total` items of `unit` ("objects", "designs"); `None` when the count is not
-    /// known (a spinner with the elapsed time). `quiet`: `--json`.
+    /// known (a spinner with the elapsed time and the status). `quiet`: `--json`.
     pub fn new(total: Option<u64>, unit: &str, quiet: bool) -> Progress {
         let mode = if quiet {
             Mode::Quiet
@@ -47,10 +47,8 @@ impl Progress {
             (Mode::Bar, None) => {
                 let b = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
                 b.set_style(
-                    ProgressStyle::with_template(&format!(
-                        "{{spinner}} {{elapsed}} {{pos}} {unit} {{wide_msg}}"
-                    ))
-                    .expect("a valid template"),
+                    ProgressStyle::with_template("{spinner} {elapsed} {wide_msg}")
+                        .expect("a valid template"),
                 );
                 b.enable_steady_tick(Duration::from_millis(200));
                 b
@@ -83,12 +81,6 @@ impl Progress {
             Mode::Lines if log => eprintln!("{message}"),
             _ => {}
         }
-    }
-
-    /// Counts items done earlier (a resumed batch), without a line.
-    pub fn skip(&self, n: u64) {
-        self.bar.inc(n);
-        self.bar.reset_eta();
     }
 
     /// Removes the bar (the lines stay).

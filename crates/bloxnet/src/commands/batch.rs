@@ -8,10 +8,8 @@ use crate::error::CliError;
 use crate::load;
 use blox_eval::batch::{BatchPlan, ObjectRow, Tally};
 use blox_eval::{BatchOptions, BatchProgress, DesignSource, ObjectList, Shard, run_batch};
-use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
 #[derive(clap::Args)]
 #[command(
@@ -59,35 +57,20 @@ pub struct BatchArgs {
     pub json: bool,
 }
 
-/// The progress line: redrawn in place on a terminal, one line per object otherwise.
-struct BatchLine {
-    quiet: bool,
-    tty: bool,
-    drawn: Mutex<bool>,
-}
-
-fn clock(d: Duration) -> String {
-    let s = d.as_secs();
-    if s >= 3600 {
-        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
-    } else {
-        format!("{}:{:02}", s / 60, s % 60)
-    }
-}
+/// The batch on stderr ([`crate::progress`]): a bar of objects with rate and ETA on a
+/// terminal, one line per finished object on a pipe, nothing under `--json`.
+struct BatchLine(Mutex<Option<crate::progress::Progress>>, bool);
 
 impl BatchProgress for BatchLine {
     fn planned(&self, plan: &BatchPlan) {
-        if !self.quiet {
-            eprintln!(
-                "batch: {} objects, {} finished earlier (skipped), {} to do",
-                plan.in_shard, plan.already_done, plan.to_do
-            );
-        }
+        let p = crate::progress::Progress::new(Some(plan.to_do as u64), "objects", self.1);
+        p.line(&format!(
+            "batch: {} objects, {} finished earlier (skipped), {} to do",
+            plan.in_shard, plan.already_done, plan.to_do
+        ));
+        *self.0.lock().unwrap() = Some(p);
     }
     fn finished(&self, row: &ObjectRow, t: &Tally) {
-        if self.quiet {
-            return;
-        }
         let what = match row.status.as_str() {
             "failed" => format!(
                 "FAILED ({})",
@@ -108,33 +91,11 @@ impl BatchProgress for BatchLine {
                 row.blocks.unwrap_or(0)
             ),
         };
-        let eta = t.eta.map_or("?".into(), clock);
-        let mut err = std::io::stderr().lock();
-        if self.tty {
-            let width = 24;
-            let filled = (width * t.finished).checked_div(t.to_do).unwrap_or(width);
-            let mut drawn = self.drawn.lock().unwrap();
-            if *drawn {
-                let _ = write!(err, "\x1b[1A\r\x1b[2K");
-            }
-            let _ = writeln!(err, "  {}: {what} ({:.1} s)", row.name, row.seconds);
-            let _ = writeln!(
-                err,
-                "[{}{}] {}/{} ({} failed) {:.2}/min ETA {eta}",
-                "#".repeat(filled),
-                ".".repeat(width - filled),
-                t.finished,
-                t.to_do,
-                t.failed,
-                t.rate * 60.0
-            );
-            *drawn = true;
-        } else {
-            let _ = writeln!(
-                err,
-                "[{}/{}] {}: {what} ({:.1} s), {} failed, ETA {eta}",
+        if let Some(p) = self.0.lock().unwrap().as_ref() {
+            p.item(&format!(
+                "[{}/{}] {}: {what} ({:.1} s), {} failed",
                 t.finished, t.to_do, row.name, row.seconds, t.failed
-            );
+            ));
         }
     }
 }
@@ -186,11 +147,7 @@ pub fn run(args: &BatchArgs) -> Result<i32, CliError> {
         jobs: args.jobs,
         shard,
     };
-    let progress = Arc::new(BatchLine {
-        quiet: args.json,
-        tty: std::io::stderr().is_terminal(),
-        drawn: Mutex::new(false),
-    });
+    let progress = Arc::new(BatchLine(Mutex::new(None), args.json));
     let summary = runtime()?
         .block_on(run_batch(&args.out, &list, &opts, progress))
         .map_err(|e| CliError::Usage(e.to_string()))?;

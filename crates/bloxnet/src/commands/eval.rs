@@ -164,16 +164,16 @@ fn constructability(a: &ConstructabilityArgs) -> Result<i32, CliError> {
     if let Some(p) = &a.blockset {
         opts.blockset = Some(load::blockset(Some(p))?);
     }
-    let quiet = a.json;
+    // Created at the first design, when the count is known.
+    let bar: std::sync::OnceLock<crate::progress::Progress> = std::sync::OnceLock::new();
     let progress = |row: &blox_eval::constructability::DesignRow, k: usize, total: usize| {
-        if quiet {
-            return;
-        }
+        let bar = bar
+            .get_or_init(|| crate::progress::Progress::new(Some(total as u64), "designs", a.json));
         let pct = |c: &Option<blox_eval::constructability::ConditionResult>| {
             c.as_ref()
                 .map_or("-".into(), |c| format!("{:.0}%", c.completion_pct))
         };
-        eprintln!(
+        bar.item(&format!(
             "[{k}/{total}] {}: completed {} (II), {} -> {} (III, without -> with redesign){}",
             row.name,
             pct(&row.table_ii),
@@ -182,9 +182,12 @@ fn constructability(a: &ConstructabilityArgs) -> Result<i32, CliError> {
             row.error
                 .as_ref()
                 .map_or(String::new(), |e| format!("; error: {e}"))
-        );
+        ));
     };
     let r = run_constructability(&a.dir, &list, &opts, &progress).map_err(usage)?;
+    if let Some(b) = bar.get() {
+        b.finish();
+    }
     if a.json {
         let v = serde_json::json!({
             "trials": r.trials, "seed": r.seed,

@@ -128,20 +128,23 @@ pub fn run(args: &RedesignArgs) -> Result<i32, CliError> {
     }
     let quiet = args.json;
     let t = Instant::now();
+    let bar = crate::progress::Progress::new(None, "block visits", quiet);
     let mut progress = |p: Progress<'_>| {
-        if !quiet {
-            eprintln!(
+        bar.status(
+            &format!(
                 "pass {} block {} {:?}: visit {}, {}",
                 p.pass,
                 p.index,
                 p.name,
                 p.record.visit,
                 describe(&p.record.fired, &p.record.outcome)
-            );
-        }
+            ),
+            true,
+        );
     };
     let result = redesign_with_progress(&loaded.design, &params, &physics, &mut progress)
         .map_err(|e| CliError::Usage(format!("cannot redesign: {e}")))?;
+    bar.finish();
     let seconds = t.elapsed().as_secs_f64();
     std::fs::write(&args.output, result.design.to_json_pretty() + "\n")
         .map_err(|e| CliError::write(&args.output, e))?;

@@ -54,8 +54,11 @@ pub fn run(args: &RobustnessArgs) -> Result<i32, CliError> {
     super::required_completion(args.require, 100.0)?;
     let physics = PhysicsParams::for_blockset(&set);
     let t = Instant::now();
+    let bar = crate::progress::Progress::new(None, "", args.json);
+    bar.status(&format!("{} trials", args.trials), false);
     let report = robustness(&loaded.design, &args.params(), &physics)
         .map_err(|e| CliError::Usage(format!("bad robustness parameters: {e}")))?;
+    bar.finish();
     let seconds = t.elapsed().as_secs_f64();
     if args.json {
         let mut v = serde_json::to_value(&report).expect("report serialises");
