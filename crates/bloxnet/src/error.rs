@@ -33,9 +33,10 @@ impl CliError {
             CliError::Usage(m) | CliError::Run(m) => json!({"error": m}),
         }
     }
-    /// Output file could not be written: the user's path, so a usage error.
+    /// An output file could not be written: the command could not run (exit 3), the
+    /// input was fine.
     pub fn write(path: &std::path::Path, e: impl fmt::Display) -> CliError {
-        CliError::Usage(format!("cannot write {}: {e}", path.display()))
+        CliError::Run(format!("cannot write {}: {e}", path.display()))
     }
 }
 

@@ -207,8 +207,12 @@ fn render_writes_a_png_and_checks_highlight() {
         &["render", s(&f), "--highlight", "roof", "-o", s(&out)],
         &["no block named \"roof\""],
     );
-    expect_input_error(
-        &["render", s(&f), "-o", "/no/such/dir/out.png"],
-        &["cannot write"],
+    // An output that cannot be written: the command could not run (exit 3).
+    let o = run(&["render", s(&f), "-o", "/no/such/dir/out.png"]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("cannot write /no/such/dir/out.png"),
+        "{}",
+        o.stderr
     );
 }

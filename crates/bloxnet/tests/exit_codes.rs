@@ -85,3 +85,110 @@ fn a_port_in_use_exits_3() {
     assert_eq!(o.code, 3, "{}", o.stderr);
     assert!(o.stderr.contains("cannot listen on"), "{}", o.stderr);
 }
+
+/// A path under a regular file: no folder can be made there, whoever runs the test
+/// (root included), so writing it fails with an I/O error.
+fn unwritable(name: &str) -> std::path::PathBuf {
+    let dir = tmp_dir("unwritable");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "not a folder").unwrap();
+    file.join(name)
+}
+
+#[test]
+fn plan_and_urscript_exit_codes() {
+    let dir = tmp_dir("plan-codes");
+    let design = fixture("handmade/letter_u.json");
+    let scene = fixture("workcell/scene_example.json");
+    let plan = dir.join("plan.json");
+    let ok = run(&["plan", s(&design), "--scene", s(&scene), "-o", s(&plan)]);
+    assert_eq!(ok.code, 0, "{}", ok.stderr);
+    // A design the tray's blocks cannot build: refused, the design failed.
+    let giraffe = fixture("handmade/giraffe.json");
+    let o = run(&[
+        "plan",
+        s(&giraffe),
+        "--scene",
+        s(&scene),
+        "-o",
+        s(&dir.join("g.json")),
+    ]);
+    assert_eq!(o.code, 1, "{}{}", o.stdout, o.stderr);
+    assert!(o.stdout.contains("REFUSED"), "{}", o.stdout);
+    // A scene that is not JSON: bad input, the file named.
+    let bad = dir.join("scene.json");
+    std::fs::write(&bad, "{\"blocks\": [").unwrap();
+    let o = run(&["plan", s(&design), "--scene", s(&bad), "-o", s(&plan)]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(o.stderr.contains("scene.json"), "{}", o.stderr);
+    // The plan cannot be written: could not run.
+    let o = run(&[
+        "plan",
+        s(&design),
+        "--scene",
+        s(&scene),
+        "-o",
+        s(&unwritable("p.json")),
+    ]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+    assert!(o.stderr.contains("cannot write"), "{}", o.stderr);
+
+    let script = dir.join("build.script");
+    assert_eq!(run(&["urscript", s(&plan), "-o", s(&script)]).code, 0);
+    assert!(std::fs::read_to_string(&script).unwrap().contains("movel"));
+    let o = run(&["urscript", s(&bad), "-o", s(&script)]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    let o = run(&["urscript", s(&plan), "--segment", "99", "-o", s(&script)]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    let o = run(&["urscript", s(&plan), "-o", s(&unwritable("b.script"))]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+}
+
+#[test]
+fn export_and_instructions_exit_codes() {
+    let dir = tmp_dir("export-codes");
+    let design = fixture("handmade/giraffe.json");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "[{\"name\": \"leg\", \"shape\": \"cube\"}]").unwrap();
+    let glb = dir.join("g.glb");
+    assert_eq!(run(&["export", s(&design), "-o", s(&glb)]).code, 0);
+    assert!(std::fs::read(&glb).unwrap().starts_with(b"glTF"));
+    let o = run(&["export", s(&bad), "-o", s(&glb)]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(o.stderr.contains("bad.json"), "{}", o.stderr);
+    let o = run(&["export", s(&design), "-o", s(&dir.join("g.obj"))]);
+    assert_eq!(o.code, 2, "an extension it cannot write: {}", o.stderr);
+    let o = run(&["export", s(&design), "-o", s(&unwritable("g.glb"))]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+
+    let out = dir.join("steps");
+    let o = run(&["instructions", s(&design), "--size", "96", "-o", s(&out)]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(out.join("index.html").exists());
+    let o = run(&["instructions", s(&bad), "-o", s(&out)]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    let o = run(&[
+        "instructions",
+        s(&design),
+        "--size",
+        "96",
+        "-o",
+        s(&unwritable("steps")),
+    ]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+}
+
+#[test]
+fn serve_and_assemble_bad_input_exits_2() {
+    let dir = tmp_dir("serve-codes");
+    let o = run(&["serve", s(&dir.join("no-such-run")), "--port", "0"]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "not json").unwrap();
+    let o = run(&["assemble", s(&bad), "--sim", "--trials", "1"]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(o.stderr.contains("bad.json"), "{}", o.stderr);
+    // Neither --sim nor --robot: a usage mistake.
+    let o = run(&["assemble", s(&fixture("handmade/giraffe.json"))]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+}

@@ -69,9 +69,10 @@ pub fn run(args: &RenderArgs) -> Result<i32, CliError> {
     let mut opts = OrthoOptions::new(args.view.into(), args.size);
     opts.mm_per_px = args.mm_per_px;
     let frame = render_ortho(&scene, &opts).map_err(|e| CliError::Usage(e.to_string()))?;
+    // The error names the file already.
     frame
         .save_rgb_png(&args.output)
-        .map_err(|e| CliError::write(&args.output, e))?;
+        .map_err(|e| CliError::Run(e.to_string()))?;
     let view = View::from(args.view).name();
     if args.json {
         println!(
