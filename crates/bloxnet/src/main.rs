@@ -21,7 +21,7 @@ Units: millimetres and degrees in every file. Designs are JSON: the official Blo
 [{name, shape, dimensions, color, position: {x, y}, yaw}, ...] (list order = drop order), or \
 {\"name\": ..., \"blocks\": [...]}.\n\n\
 Exit codes: 0 ok; 1 the design failed (unstable, not robust where required, below --require); \
-2 bad input; 3 could not run (the model could not be reached, a port in use)."
+2 bad input; 3 could not run (an output that cannot be written, the model could not be reached, a port in use)."
 )]
 struct Cli {
     #[command(subcommand)]

@@ -1,6 +1,6 @@
 //! The exit-code contract (README, "Exit codes"): 0 ok; 1 the design failed
 //! (unstable, or below a `--require` threshold); 2 bad input; 3 could not run (a
-//! model that cannot be reached, a port in use).
+//! model that cannot be reached, a port in use, an output that cannot be written).
 
 mod support;
 
