@@ -2,8 +2,9 @@
 //! paper parameters) on the labelled fixtures: the 80 random designs of
 //! fixtures/stability and the hand-made ones of fixtures/handmade. Prints the
 //! confusion matrices over the clear prefixes (the class held in every PyBullet
-//! variant) and every disagreement with the block that decided it; asserts the
-//! issue's threshold (95% on the clear prefixes of fixtures/stability).
+//! variant) and every disagreement with the block that decided it; asserts at
+//! least 98% on the clear prefixes of fixtures/stability, the figure the README
+//! publishes.
 
 use blox_core::Design;
 use blox_equilibrium::{EquilibriumOptions, Verdict, check_equilibrium};
@@ -164,8 +165,13 @@ fn agrees_with_the_paper_simulator_on_clear_prefixes() {
     let handmade = run("handmade");
     handmade.print("fixtures/handmade");
     assert_eq!(random.failed + handmade.failed, 0, "no solver failures");
+    // The figure the README publishes is this measurement, and at least 98 %.
+    let pct = 100.0 * random.agree() as f64 / random.total() as f64;
     assert!(
-        random.agree() as f64 >= 0.95 * random.total() as f64,
-        "95% agreement on the clear prefixes of fixtures/stability"
+        pct >= 98.0,
+        "{pct:.2}% agreement on the clear prefixes of fixtures/stability"
     );
+    let readme = std::fs::read_to_string(fixtures("").join("../README.md")).expect("README.md");
+    let published = format!("Static equilibrium agrees with PyBullet on {pct:.1} % of the clear prefixes");
+    assert!(readme.contains(&published), "README lacks {published:?}");
 }

@@ -39,6 +39,15 @@ fn run(frames: u64) -> Vec<blox_perception::eval::FrameScore> {
     scores.into_iter().map(|s| s.1).collect()
 }
 
+/// The number in "`key`N %" on the README's perception line.
+fn published_pct(readme: &str, key: &str) -> Option<f64> {
+    let line = readme
+        .lines()
+        .find(|l| l.contains("Perception on 50 synthetic frames"))?;
+    let rest = &line[line.find(key)? + key.len()..];
+    rest.split(" %").next()?.trim().parse().ok()
+}
+
 #[test]
 fn acceptance_on_50_synthetic_frames() {
     let scores = run(50);
@@ -53,6 +62,21 @@ fn acceptance_on_50_synthetic_frames() {
     );
     assert!(s.recall >= 0.98, "recall {}", s.recall);
     assert!(s.precision >= 0.98, "precision {}", s.precision);
+    // The README's figures ("recall 99.85 %, precision 100 %") are this run's, to
+    // within a point.
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"),
+    )
+    .expect("README.md");
+    for (what, measured) in [("recall", s.recall), ("precision", s.precision)] {
+        let published = published_pct(&readme, &format!("{what} "))
+            .unwrap_or_else(|| panic!("the README publishes no {what}"));
+        assert!(
+            (100.0 * measured - published).abs() <= 1.0,
+            "{what}: measured {:.2} %, the README says {published} %",
+            100.0 * measured
+        );
+    }
     assert!(
         s.position_median_mm <= 1.5,
         "position median {}",

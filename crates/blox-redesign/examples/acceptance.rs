@@ -4,11 +4,13 @@
 //! time. `cargo run --release -p blox-redesign --example acceptance [-- FILES...]`
 //! Options: `--trials N`, `--threshold-mm T`, `--seed K`, `--no-redesign`.
 
+#[path = "../tests/common/acceptance.rs"]
+mod acceptance;
+
 use blox_core::{BlockSet, Design, match_inventory};
-use blox_redesign::{RedesignParams, RobustnessParams, redesign, robustness};
-use blox_sim::{PhysicsParams, check_prefixes, drop_design};
+use blox_redesign::RedesignParams;
+use blox_sim::PhysicsParams;
 use std::path::PathBuf;
-use std::time::Instant;
 
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
@@ -44,11 +46,7 @@ fn main() {
     if let Some(t) = threshold {
         rp.threshold_mm = t;
     }
-    let tp = RobustnessParams {
-        trials,
-        seed,
-        ..Default::default()
-    };
+    let tp = acceptance::trials(trials, seed);
     println!(
         "threshold {} mm, {} trials, seed {}, noise {} mm / {} deg",
         rp.threshold_mm, trials, seed, tp.noise_mm, tp.yaw_noise_deg
@@ -70,84 +68,69 @@ fn main() {
         "after",
         "sec"
     );
-    let (mut sum_b, mut sum_a, mut count) = (0.0, 0.0, 0);
-    let mut moves: Vec<f64> = Vec::new();
+    let mut rows = Vec::new();
     for f in &files {
-        let mut d = Design::from_file(f).expect("design");
-        if let Err(p) = match_inventory(&d, &set) {
+        if let Ok(d) = Design::from_file(f)
+            && let Err(p) = match_inventory(&d, &set)
+        {
             println!("{}: does not fit the printed set: {p:?}", f.display());
         }
-        drop_design(&mut d);
-        let stable = check_prefixes(&d.blocks, &physics).stable;
-        let t = Instant::now();
-        let before = robustness(&d, &tp, &physics).unwrap();
-        let tb = t.elapsed().as_secs_f64();
-        let name = f.file_stem().unwrap().to_string_lossy().to_string();
-        if no_redesign {
-            println!(
-                "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1} | robustness {:.2} s",
-                name,
-                d.blocks.len(),
-                stable,
-                before.placed_correct_pct,
-                before.end_state_pct,
-                before.completion_pct,
-                tb
-            );
-            continue;
-        }
-        let t = Instant::now();
-        let r = redesign(&d, &rp, &physics).unwrap();
-        let secs = t.elapsed().as_secs_f64();
-        let after = robustness(&r.design, &tp, &physics).unwrap();
-        if name.starts_with("tight_") {
-            sum_b += before.completion_pct;
-            sum_a += after.completion_pct;
-            count += 1;
-            moves.push(r.report.mean_move_of_moved_mm);
-        }
-        println!(
-            "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1} | {:>6.1} {:>6.1} {:>6.1} | {:>5} {:>6.2} {:>6.2} {:>6} {:>6.2}",
-            name,
-            d.blocks.len(),
-            stable,
-            before.placed_correct_pct,
-            before.end_state_pct,
-            before.completion_pct,
-            after.placed_correct_pct,
-            after.end_state_pct,
-            after.completion_pct,
-            r.report.blocks_moved,
-            r.report.mean_move_of_moved_mm,
-            r.report.max_move_mm,
-            r.report.after.stable,
-            secs
-        );
-        if std::env::var("VERBOSE").is_ok() {
-            for b in &r.report.blocks {
-                let crit: Vec<String> = b
-                    .records
-                    .iter()
-                    .map(|v| format!("{}:{:?}/{:?}", v.visit, v.fired, v.outcome))
-                    .collect();
+        let row = acceptance::measure(f, &rp, &tp, &physics, !no_redesign);
+        let b = &row.before;
+        match &row.after {
+            None => println!(
+                "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1}",
+                row.name,
+                row.blocks,
+                row.stable,
+                b.placed_correct_pct,
+                b.end_state_pct,
+                b.completion_pct,
+            ),
+            Some((a, r, secs)) => {
                 println!(
-                    "    {:<12} visits {} move {:.2} {:?} {}",
-                    b.name,
-                    b.visits,
-                    b.move_distance_mm,
-                    b.status,
-                    crit.join(" | ")
+                    "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1} | {:>6.1} {:>6.1} {:>6.1} | {:>5} {:>6.2} {:>6.2} {:>6} {:>6.2}",
+                    row.name,
+                    row.blocks,
+                    row.stable,
+                    b.placed_correct_pct,
+                    b.end_state_pct,
+                    b.completion_pct,
+                    a.placed_correct_pct,
+                    a.end_state_pct,
+                    a.completion_pct,
+                    r.blocks_moved,
+                    r.mean_move_of_moved_mm,
+                    r.max_move_mm,
+                    r.after.stable,
+                    secs
                 );
+                if std::env::var("VERBOSE").is_ok() {
+                    for b in &r.blocks {
+                        let crit: Vec<String> = b
+                            .records
+                            .iter()
+                            .map(|v| format!("{}:{:?}/{:?}", v.visit, v.fired, v.outcome))
+                            .collect();
+                        println!(
+                            "    {:<12} visits {} move {:.2} {:?} {}",
+                            b.name,
+                            b.visits,
+                            b.move_distance_mm,
+                            b.status,
+                            crit.join(" | ")
+                        );
+                    }
+                    println!("    probes {:?}", r.probes);
+                }
             }
-            println!("    probes {:?}", r.report.probes);
         }
+        rows.push(row);
     }
-    if count > 0 {
+    if let Some((before, after, moves)) = acceptance::tight_means(&rows) {
+        let count = rows.iter().filter(|r| r.name.starts_with("tight_")).count();
         println!(
-            "tight set: mean completion before {:.1}%, after {:.1}% over {count} designs; mean of per-design mean moves {:.2} mm",
-            sum_b / count as f64,
-            sum_a / count as f64,
-            moves.iter().sum::<f64>() / moves.len().max(1) as f64
+            "tight set: mean completion before {before:.1}%, after {after:.1}% over {count} designs; mean of per-design mean moves {moves:.2} mm"
         );
     }
 }
