@@ -139,7 +139,8 @@ places every block up to about 1 mm off and turned up to about 1 degree, so leav
 between neighbours (a block that lands on its neighbour's edge tips), and keep every block's \
 centre well inside what supports it. The simulation has gravity and friction \
 (coefficient about 0.5 between blocks), so a block stays where it rests as long as its centre of \
-mass is over what supports it. Every picture shows the blocks in the colours you give them, and \
+mass is over what supports it; a design is safe when at every step a sideways push of 0.2 of a \
+block's weight would neither tip nor slide it (its margin). Every picture shows the blocks in the colours you give them, and \
 colour is a strong cue for a viewer: give each part the colour the real object has."
         .to_owned()
 }
@@ -162,7 +163,9 @@ features to stress) rather than the most obvious one.",
 Describe in one short paragraph (at most 120 words) what a simple model of it made of a few \
 blocks should look like: the handful of parts that make it recognisable, their rough proportions, \
 and how they sit relative to each other. Keep it small: about 5 to 15 blocks of a few centimetres. \
-Do not list blocks or numbers yet.",
+The blocks are plain cuboids and upright cylinders of a few fixed sizes (listed in the next step), \
+each lowered from above onto the table or onto blocks under it: nothing can hang down or float, \
+so every part needs support beneath it. Do not list blocks or numbers yet.",
         Stage::Describe.heading()
     )
 }
@@ -178,7 +181,8 @@ Plan the model. List the blocks you will use; for each give a short name for the
 to 1, and one line on why it is there. Rules: never use more blocks of a kind than exist; a \
 cuboid's three dimensions may be written in any order to stand it on another face (x and y lie \
 on the table, z is its height as placed); cylinders always stand upright; use only the sizes \
-listed.",
+listed. Heights add up from the blocks you stack, so a block resting on two supports needs both \
+to reach the same height.",
         Stage::Plan.heading()
     )
 }
@@ -715,6 +719,7 @@ placed."
             "so leave 2 to 5 mm between neighbours (a block that lands on its neighbour's edge tips)",
             "The simulation has gravity and friction (coefficient about 0.5 between blocks)",
             "colour is a strong cue for a viewer",
+            "a sideways push of 0.2 of a block's weight would neither tip nor slide it",
         ] {
             assert!(s.contains(needle), "{needle:?}");
         }
@@ -730,6 +735,7 @@ placed."
                 .contains("You are designer 3 of 10, working independently on the same object")
         );
         assert!(!describe("giraffe", Some((0, 1))).contains("designer"));
+        assert!(describe("giraffe", None).contains("nothing can hang down or float"));
         assert_eq!(describe("g", None), describe("g", Some((0, 1))));
     }
 
