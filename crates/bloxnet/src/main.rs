@@ -104,6 +104,8 @@ fn main() {
     // Like other Unix tools, end quietly when the reader of our output goes away
     // (`bloxnet check --json d.json | head`) instead of panicking on a broken pipe.
     #[cfg(unix)]
+    #[allow(unsafe_code)]
+    // SAFETY: restoring a signal's default disposition before any thread starts.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }

@@ -358,6 +358,7 @@ fn run_with_timeout(
             Ok(Some(s)) => break s,
             Ok(None) if Instant::now() >= deadline => {
                 // SAFETY: a plain kill(2) of the process group this function started.
+                #[allow(unsafe_code)]
                 unsafe {
                     libc::kill(-(child.id() as i32), libc::SIGKILL);
                 }
