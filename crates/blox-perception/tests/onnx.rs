@@ -3,8 +3,10 @@
 //!
 //! Run with the runtime from the PyPI wheel:
 //! `pip download --no-deps onnxruntime -d /tmp/ort && unzip -o /tmp/ort/*.whl 'onnxruntime/capi/*' -d /tmp/ort`
-//! then `ORT_DYLIB_PATH=$(ls /tmp/ort/onnxruntime/capi/libonnxruntime.so.*) cargo test -p blox-perception --features onnx --test onnx`.
-//! Without ORT_DYLIB_PATH the tests say so and pass (nothing to load).
+//! then `ORT_DYLIB_PATH=$(ls /tmp/ort/onnxruntime/capi/libonnxruntime.so.*) cargo test -p blox-perception --features onnx --test onnx -- --ignored`.
+//! The tests are `#[ignore]`d so that a run without the runtime (CI builds them with
+//! the feature) reports them as ignored rather than passed; run with `--ignored`
+//! and no runtime, they fail and say what is missing.
 #![cfg(feature = "onnx")]
 
 use blox_core::BlockSet;
@@ -13,19 +15,18 @@ use blox_perception::onnx::{OnnxSegmenter, threshold_model};
 use blox_perception::synth::{SynthParams, generate};
 use blox_perception::{PerceptionParams, perceive};
 
-fn runtime() -> bool {
+fn require_runtime() {
     let ok = std::env::var_os("ORT_DYLIB_PATH").is_some_and(|p| std::path::Path::new(&p).exists());
-    if !ok {
-        eprintln!("ORT_DYLIB_PATH is not set to libonnxruntime.so: skipping the ONNX run");
-    }
-    ok
+    assert!(
+        ok,
+        "ORT_DYLIB_PATH is not set to libonnxruntime.so (see this file's header)"
+    );
 }
 
 #[test]
+#[ignore = "needs libonnxruntime: set ORT_DYLIB_PATH and pass --ignored"]
 fn a_tiny_model_segments_a_frame_like_the_classical_pipeline() {
-    if !runtime() {
-        return;
-    }
+    require_runtime();
     let set = BlockSet::printed();
     let f = generate(
         &set,
@@ -76,10 +77,9 @@ fn a_tiny_model_segments_a_frame_like_the_classical_pipeline() {
 }
 
 #[test]
+#[ignore = "needs libonnxruntime: set ORT_DYLIB_PATH and pass --ignored"]
 fn bad_models_and_libraries_are_errors() {
-    if !runtime() {
-        return;
-    }
+    require_runtime();
     let e = OnnxSegmenter::from_bytes(b"not a model", None)
         .err()
         .expect("garbage is refused");
