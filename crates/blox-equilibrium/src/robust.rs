@@ -10,6 +10,7 @@ use crate::analysis::{
     Direction, EquilibriumError, EquilibriumOptions, LimitMode, MarginScope, check_equilibrium,
 };
 use blox_core::Block;
+use blox_core::rng::SplitMix64;
 use blox_sim::{PhysicsParams, check_prefixes, drop_blocks};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -113,15 +114,8 @@ impl Robustness {
 /// A copy of `blocks` with every block shifted by `mm` in a random direction and
 /// turned by up to `deg`, dropped again (seeded by `seed`).
 pub fn jittered(blocks: &[Block], mm: f64, deg: f64, seed: u64) -> Vec<Block> {
-    // SplitMix64: a few well-mixed numbers per block without another dependency.
-    let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
-    let mut next = || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        (z ^ (z >> 31)) as f64 / u64::MAX as f64
-    };
+    let mut g = SplitMix64::new(seed ^ 0x9E37_79B9_7F4A_7C15);
+    let mut next = || g.next_u64() as f64 / u64::MAX as f64;
     let mut out = blocks.to_vec();
     for b in &mut out {
         let a = next() * std::f64::consts::TAU;

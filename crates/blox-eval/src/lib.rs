@@ -31,7 +31,6 @@ pub mod objects;
 pub mod ranking;
 pub mod recognizability;
 pub mod report;
-pub mod rng;
 
 pub use batch::{BatchOptions, BatchProgress, BatchSummary, DesignSource, run_batch};
 pub use constructability::{ConstructabilityOptions, ConstructabilityReport, run_constructability};

@@ -5,7 +5,7 @@
 //!
 //! - **Distractors** are drawn from the whole object list, never the true object
 //!   nor any object sharing a name or alias with it. Each (design, N) has its own
-//!   generator seeded by (seed, slug, N) ([`crate::rng::derive_seed`]), so the labels
+//!   generator seeded by (seed, slug, N) ([`blox_core::rng::derive_seed`]), so the labels
 //!   do not depend on which other designs exist; the seed is recorded per query.
 //! - **The request**: temperature 0, the user's seed, one image, the labels as one
 //!   JSON list; the answer asked for is a JSON list of the labels, best first.
@@ -20,8 +20,8 @@ use crate::batch::{object_dir, read_done};
 use crate::metrics::{NMetrics, summarize};
 use crate::objects::ObjectList;
 use crate::ranking::{Ranking, is_top1, parse_ranking};
-use crate::rng::{Rng, derive_seed};
 use crate::{EvalError, write_atomic};
+use blox_core::rng::{Sampler, derive_seed};
 use blox_vlm::{ChatRequest, ClientStats, Message, Vlm};
 use futures::StreamExt;
 use serde::{Deserialize, Serialize};
@@ -107,7 +107,7 @@ pub fn make_query(
         )));
     }
     let qseed = derive_seed(seed, &[&truth.slug(), &n.to_string()]);
-    let mut rng = Rng::new(qseed);
+    let mut rng = Sampler::new(qseed);
     let mut picked = vec![index];
     picked.extend(rng.sample(&pool, n - 1));
     rng.shuffle(&mut picked);

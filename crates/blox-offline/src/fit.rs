@@ -24,10 +24,10 @@
 
 use crate::raster::Silhouette;
 use crate::statics::{self, Loads, Placed, Screen};
+use blox_core::rng::{ChaCha8Rng, seeded};
 use blox_core::{BlockSet, Dimensions};
 use blox_equilibrium::{RobustOptions, Robustness, check_robust};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -745,7 +745,7 @@ impl<'a> Problem<'a> {
 
     /// Simulated annealing from `start`; returns the best design seen.
     fn anneal(&self, start: Vec<Piece>, seed: u64, s: &mut Scratch, evals: &mut u64) -> Vec<Piece> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut rng = seeded(seed);
         let mut cur = start;
         let mut cur_score = self.evaluate(&cur, s).map_or(f64::NEG_INFINITY, |v| v.0);
         let mut best = (cur_score, cur.clone());
@@ -866,7 +866,7 @@ pub fn fit(sil: &Silhouette, set: &BlockSet, opts: &FitOptions) -> Result<Fit, F
                 ^ (r as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
             // The first chain of a scale starts from the plain greedy design, the
             // others from randomised ones.
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5151);
+            let mut rng = seeded(seed ^ 0x5151);
             let g = p.greedy(Vec::new(), &mut s, &mut evals, (r > 0).then_some(&mut rng));
             let a = p.anneal(g, seed, &mut s, &mut evals);
             let a = p.greedy(a, &mut s, &mut evals, None);

@@ -26,6 +26,7 @@ use crate::geometry::{
 use crate::matching::{Measured, TypePose, best_pose, count_warnings, type_poses};
 use crate::report::{Detection, PerceptionParams, PerceptionReport, Rejection, TopFace};
 use crate::tray::{Tray, TrayRegion};
+use blox_core::rng::SplitMix64;
 use blox_core::{Axis, BlockSet, Dimensions, Problem, Shape};
 use glam::{DMat3, DVec2, DVec3};
 use std::collections::VecDeque;
@@ -125,20 +126,10 @@ fn check_params(p: &PerceptionParams) -> Result<(), PerceptionError> {
     }
 }
 
-/// A small deterministic generator for RANSAC (SplitMix64).
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
+/// RANSAC's sample index in `0..n` (modulo bias is irrelevant for a few hundred
+/// points; kept because the pinned results rest on this stream).
+fn below(g: &mut SplitMix64, n: usize) -> usize {
+    (g.next_u64() % n.max(1) as u64) as usize
 }
 
 /// A top plane in the tray's height frame: `h = a + b x + c y` (world x, y in mm).
@@ -203,7 +194,7 @@ struct Ctx<'a> {
     /// Scratch: a pixel's position in the piece being split.
     pos: Vec<u32>,
     stamp: u32,
-    rng: SplitMix,
+    rng: SplitMix64,
     detections: Vec<Detection>,
     /// Top-face pixels of each detection (same order).
     top_pixels: Vec<Vec<u32>>,
@@ -249,7 +240,7 @@ impl<'a> Ctx<'a> {
             mark: vec![0; n],
             pos: vec![0; n],
             stamp: 0,
-            rng: SplitMix(params.seed ^ 0x5EED_B10C),
+            rng: SplitMix64::new(params.seed ^ 0x5EED_B10C),
             detections: Vec::new(),
             top_pixels: Vec::new(),
             rejected: Vec::new(),
@@ -496,9 +487,9 @@ impl<'a> Ctx<'a> {
         let max_tilt = self.params.max_tilt_deg.to_radians().tan();
         let mut best = (score(&level), level);
         for _ in 0..self.params.ransac_iterations {
-            let a = pt(layer[self.rng.below(layer.len())]);
-            let b = pt(layer[self.rng.below(layer.len())]);
-            let c = pt(layer[self.rng.below(layer.len())]);
+            let a = pt(layer[below(&mut self.rng, layer.len())]);
+            let b = pt(layer[below(&mut self.rng, layer.len())]);
+            let c = pt(layer[below(&mut self.rng, layer.len())]);
             let nrm = (b - a).cross(c - a);
             // Tiny triangles give wild normals.
             if nrm.z.abs() < 4.0 {

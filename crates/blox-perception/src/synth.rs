@@ -21,11 +21,11 @@
 use crate::camera::CameraModel;
 use crate::frame::RgbdFrame;
 use crate::tray::Tray;
+use blox_core::rng::{ChaCha8Rng, seeded};
 use blox_core::{Axis, BlockSet, Dimensions, Shape};
 use blox_render::{Ground, Primitive, Scene, Shading, render_pinhole_shaded};
 use glam::{DQuat, DVec2, DVec3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
@@ -383,7 +383,7 @@ pub fn generate(
     set: &BlockSet,
     params: &SynthParams,
 ) -> Result<SynthFrame, crate::PerceptionError> {
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let mut rng = seeded(params.seed);
     let tray = Tray::rectangle(0.0, 0.0, params.tray_mm[0], params.tray_mm[1], 0.0);
 
     // Which blocks: a random subset of all physical blocks.

@@ -17,13 +17,13 @@
 
 use crate::params::{ParamError, RobustnessParams, validate_blocks};
 use crate::probe::run_until_rest;
+use blox_core::rng::{ChaCha8Rng, seeded_stream};
 use blox_core::{Block, Design, Dimensions};
 use blox_sim::drop::LANDING_OVERLAP_MM;
 use blox_sim::footprint::{Footprint, overlap_depth};
 use blox_sim::{BlockPose, BlockWorld, PhysicsParams, drop_blocks};
 use glam::{DQuat, DVec3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -134,9 +134,7 @@ pub fn robustness(
 
 /// The noise stream of trial `k`.
 pub fn trial_rng(seed: u64, k: u32) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(k as u64);
-    rng
+    seeded_stream(seed, k as u64)
 }
 
 /// One simulated construction of the dropped `plan`.

@@ -81,8 +81,8 @@ mod tests {
 
     #[test]
     fn finds_the_optimum_against_brute_force() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        use rand::Rng;
+        let mut rng = blox_core::rng::seeded(3);
         for _ in 0..200 {
             let n = rng.random_range(1..5);
             let m = rng.random_range(n..6);

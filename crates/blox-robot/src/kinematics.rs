@@ -361,8 +361,7 @@ pub fn from_deg(q: &[f64; 6]) -> Joints {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
+    use rand::Rng;
 
     #[test]
     fn zero_configuration_matches_the_dh_table() {
@@ -379,7 +378,7 @@ mod tests {
     #[test]
     fn ik_recovers_random_configurations() {
         let ur = Ur::ur5e();
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut rng = blox_core::rng::seeded(7);
         for _ in 0..500 {
             let q: Joints = std::array::from_fn(|_| rng.random_range(-PI..PI));
             let t = ur.fk(&q);

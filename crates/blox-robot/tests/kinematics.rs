@@ -1,16 +1,16 @@
 //! FK(IK(p)) = p on thousands of random reachable poses, with the original joints
 //! among the solutions; measured errors are printed.
 
+use blox_core::rng::seeded;
 use blox_robot::kinematics::{Joints, Ur, WRIST_SINGULAR_EPS};
 use blox_robot::math::wrap_pi;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use std::f64::consts::PI;
 
 #[test]
 fn round_trip_on_5000_random_configurations() {
     let ur = Ur::ur5e();
-    let mut rng = ChaCha8Rng::seed_from_u64(42);
+    let mut rng = seeded(42);
     let (mut max_dp, mut max_dr, mut max_back) = (0.0f64, 0.0f64, 0.0f64);
     let mut solutions = 0usize;
     let mut eight = 0usize;
@@ -57,7 +57,7 @@ fn round_trip_on_5000_random_configurations() {
 #[test]
 fn round_trip_near_singularities() {
     let ur = Ur::ur5e();
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = seeded(7);
     for k in 0..2000 {
         let mut q: Joints = std::array::from_fn(|_| rng.random_range(-PI..PI));
         // Wrist (q5 near 0 or pi) and elbow (q3 near 0) singularities.

@@ -1,13 +1,13 @@
 //! 100 random designs and scenes: every plan passes the reachability and collision
 //! checks or is refused with a reason that names the step (or the block).
 
+use blox_core::rng::{ChaCha8Rng, seeded};
 use blox_core::{Axis, Block, BlockSet, Design, Dimensions, Position, Shape, match_inventory};
 use blox_robot::check::check_plan;
 use blox_robot::planner::{PlanOptions, plan_assembly};
 use blox_robot::scene::{Scene, SceneBlock, default_axes, frame_from_axes, type_extents};
 use blox_robot::workcell::Workcell;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use serde_json::Map;
 
 /// A random design of 3..=8 blocks from the printed set, dropped.
@@ -143,7 +143,7 @@ fn random_scene(rng: &mut ChaCha8Rng, set: &BlockSet, w: &Workcell, used: &[Stri
 fn hundred_random_plans_pass_or_are_refused_with_a_named_reason() {
     let set = BlockSet::printed();
     let w = Workcell::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let mut rng = seeded(2024);
     let (mut ok, mut refused_plan, mut refused_check) = (0, 0, 0);
     let mut reasons: Vec<String> = Vec::new();
     let mut bracket_cycles = 0;

@@ -27,6 +27,7 @@
 use super::vision::Vision;
 use super::world::TwinWorld;
 use super::{BlockOutcome, FailureReason, Intervention, RobotContact, TrialReport, TwinParams};
+use blox_core::rng::{ChaCha8Rng, seeded_stream};
 use blox_core::{Assignment, Axis, BlockSet, Design, Shape};
 use blox_perception::Detection;
 use blox_robot::check::{PlanFailure, plan_checked};
@@ -42,8 +43,7 @@ use blox_robot::scene::{Scene, axis_index, default_axes, frame_from_axes, type_e
 use blox_robot::workcell::Workcell;
 use blox_sim::PhysicsParams;
 use glam::{DMat3, DQuat, DVec3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rand_distr::StandardNormal;
 
 /// Distance (mm) and rotation (rad) of a block's pose from a target pose of the same
@@ -770,9 +770,7 @@ impl<'a> Trial<'a> {
 
 /// The seed stream of trial `k`.
 pub fn trial_rng(seed: u64, k: u32) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(k as u64 + 1);
-    rng
+    seeded_stream(seed, k as u64 + 1)
 }
 
 /// Runs trial `k` of `design` (dropped; `assignments` from `match_inventory`);

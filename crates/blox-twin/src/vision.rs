@@ -9,6 +9,7 @@
 //! noise.
 
 use crate::world::TwinWorld;
+use blox_core::rng::ChaCha8Rng;
 use blox_core::{BlockSet, Shape};
 use blox_perception::synth::{NoiseModel, add_noise};
 use blox_perception::{CameraModel, PerceptionParams, PerceptionReport, RgbdFrame, Tray, perceive};
@@ -16,7 +17,6 @@ use blox_render::{Ground, Primitive, Scene, Shading, render_pinhole_shaded};
 use blox_robot::math::MM_PER_M;
 use blox_robot::workcell::Workcell;
 use glam::{DQuat, DVec3};
-use rand_chacha::ChaCha8Rng;
 
 /// Instance ids of fixtures in the render (blocks are 1..).
 const FIXTURE_ID: u32 = 60000;

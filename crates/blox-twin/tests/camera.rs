@@ -12,8 +12,6 @@ use blox_sim::PhysicsParams;
 use blox_twin::vision::Vision;
 use blox_twin::world::TwinWorld;
 use glam::DVec3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 /// Six blocks lying apart on the tray floor (type, x, y in mm from the tray centre,
 /// yaw deg).
@@ -66,7 +64,7 @@ fn detect(w: &Workcell) -> Vec<Option<f64>> {
             "tray corner ({x:.3}, {y:.3}) m is outside the image at {px:?}"
         );
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut rng = blox_core::rng::seeded(5);
     let frame = vision.frame(&world, w, &mut rng);
     let rep = vision.perceive(&frame, &set, 5);
     (0..LAYOUT.len())
