@@ -1,6 +1,6 @@
 //! Plain data shared by every phase of bloxnet: block sets, designs, inventory
-//! matching and the input errors they produce, and the seeded randomness every
-//! phase draws from ([`rng`]).
+//! matching and the input errors they produce, the benchmark's object list
+//! ([`objects`]) and the seeded randomness every phase draws from ([`rng`]).
 //!
 //! Everything here is in millimetres and degrees, exactly as people and VLMs write
 //! it; the simulator converts to SI at its own boundary. Nothing here does I/O
@@ -11,6 +11,7 @@ pub mod design;
 pub mod error;
 pub mod inventory;
 pub mod json;
+pub mod objects;
 pub mod rng;
 pub mod shape;
 

@@ -7,15 +7,15 @@
 //! judge's answers are matched by normalised name, the run folders by slug.
 
 use crate::EvalError;
-use blox_offline::library::normalise;
+use blox_core::objects::{OBJECTS_JSON, normalise, parse_colors};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::HashMap;
 use std::path::Path;
 
-/// One object of the list: the offline designer's benchmark entry, so both crates
+/// One object of the list: the same type the offline designer looks up, so both
 /// read names, aliases and folder names the same way.
-pub use blox_offline::library::{ObjectEntry as Object, folder_slug as slug};
+pub use blox_core::objects::{Object, folder_slug as slug};
 
 /// The benchmark: objects in list order (the order of every table and of `--shard`).
 #[derive(Clone, Debug, PartialEq)]
@@ -27,11 +27,8 @@ pub struct ObjectList {
 impl ObjectList {
     /// The shipped 200-object list (`data/objects.json`).
     pub fn builtin() -> ObjectList {
-        ObjectList::parse(
-            blox_offline::library::OBJECTS_JSON,
-            "built-in data/objects.json",
-        )
-        .expect("the shipped object list is valid")
+        ObjectList::parse(OBJECTS_JSON, "built-in data/objects.json")
+            .expect("the shipped object list is valid")
     }
 
     pub fn from_file(path: &Path) -> Result<ObjectList, EvalError> {
@@ -80,7 +77,7 @@ impl ObjectList {
                         name: name.trim().to_owned(),
                         category: item["category"].as_str().unwrap_or("other").to_owned(),
                         aliases,
-                        colors: blox_offline::library::parse_colors(&item["colors"])
+                        colors: parse_colors(&item["colors"])
                             .map_err(|e| bad(format!("entry {i} ({name:?}): {e}")))?,
                     }
                 }

@@ -18,8 +18,8 @@
 //! - **no usable list** (no JSON, or a list naming none of the labels): an error for
 //!   the caller, which asks once more and then counts the design as rank N (worst).
 
+use blox_core::objects::normalise;
 use blox_design::parse::extract_last_json_where;
-use blox_offline::library::normalise;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 

@@ -11,15 +11,15 @@
 //! 5. an all-capitals or all-digit query (`UCB`, `42`) -> block font;
 //! 6. otherwise an error listing the closest names.
 
-use crate::colors::ColorRegion;
 use crate::icon::{Icon, IconSet};
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+/// The benchmark's objects and names are plain data in `blox-core`; re-exported
+/// under the names this crate has always used.
+pub use blox_core::objects::{
+    OBJECTS_JSON, Object as ObjectEntry, folder_slug, normalise, parse_colors, parse_objects,
+};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// The benchmark object list (200 objects).
-pub const OBJECTS_JSON: &str = include_str!("../../../data/objects.json");
 /// Which curated icons show which object, best first.
 pub const PICKS_JSON: &str = include_str!("../../../data/silhouettes/picks.json");
 
@@ -66,48 +66,6 @@ pub const CURATED_SETS: &[(&str, &str)] = &[
         include_str!("../../../data/silhouettes/sets/noto.json"),
     ),
 ];
-
-/// One benchmark object (also what `blox-eval` lists and judges).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ObjectEntry {
-    /// What is designed and what a judge is shown ("letter A", "Big Ben").
-    pub name: String,
-    pub category: String,
-    /// Other names of the same thing.
-    #[serde(default)]
-    pub aliases: Vec<String>,
-    /// Its colours by region, for icons without colours (see [`crate::colors`]).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub colors: Vec<ColorRegion>,
-}
-
-impl ObjectEntry {
-    /// Whether `label` (any case or spacing) names this object, by name or alias.
-    pub fn is_named(&self, label: &str) -> bool {
-        let l = normalise(label);
-        normalise(&self.name) == l || self.aliases.iter().any(|a| normalise(a) == l)
-    }
-    /// Its folder name in a batch: lower case, runs of other characters as one `-`.
-    pub fn slug(&self) -> String {
-        folder_slug(&self.name)
-    }
-}
-
-/// `"Leaning Tower of Pisa"` -> `"leaning-tower-of-pisa"`.
-pub fn folder_slug(name: &str) -> String {
-    let mut s = String::new();
-    for c in name.trim().chars().flat_map(char::to_lowercase) {
-        if c.is_ascii_alphanumeric() {
-            s.push(c);
-        } else if !s.is_empty() && !s.ends_with('-') {
-            s.push('-');
-        }
-    }
-    while s.ends_with('-') {
-        s.pop();
-    }
-    s
-}
 
 /// What a query resolved to.
 #[derive(Clone, Debug)]
@@ -157,23 +115,6 @@ pub struct Library {
     pub curated: usize,
     pub objects: Vec<ObjectEntry>,
     picks: HashMap<String, Vec<String>>,
-}
-
-/// Lower case, `-`/`_` as spaces, apostrophes dropped, other punctuation as spaces,
-/// single spaces, no leading article.
-pub fn normalise(s: &str) -> String {
-    let s: String = s
-        .trim()
-        .to_lowercase()
-        .chars()
-        .filter(|c| *c != '\'' && *c != '’')
-        .map(|c| if c.is_alphanumeric() { c } else { ' ' })
-        .collect();
-    let mut words: Vec<&str> = s.split_whitespace().collect();
-    while words.len() > 1 && matches!(words[0], "a" | "an" | "the") {
-        words.remove(0);
-    }
-    words.join(" ")
 }
 
 /// The singular of the last word by the common English rules (shelves -> shelf,
@@ -500,49 +441,6 @@ impl Library {
         }
         out
     }
-}
-
-/// Reads an object's `"colors"` (absent: none); problems name the field.
-pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, String> {
-    if v.is_null() {
-        return Ok(Vec::new());
-    }
-    let regions: Vec<ColorRegion> = serde_json::from_value(v.clone()).map_err(|e| {
-        format!("colors: {e} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})")
-    })?;
-    let problems = crate::colors::validate(&regions);
-    if problems.is_empty() {
-        Ok(regions)
-    } else {
-        Err(problems.join("; "))
-    }
-}
-
-/// Reads `[{"name", "category", "aliases"?, "colors"?}, ...]`.
-pub fn parse_objects(json: &str) -> Result<Vec<ObjectEntry>, String> {
-    let v: Value = serde_json::from_str(json).map_err(|e| format!("objects.json: {e}"))?;
-    let list = v.as_array().ok_or("objects.json: expected a list")?;
-    list.iter()
-        .map(|o| {
-            let name = o["name"]
-                .as_str()
-                .ok_or("objects.json: an entry has no name")?;
-            Ok(ObjectEntry {
-                name: name.to_owned(),
-                category: o["category"].as_str().unwrap_or("other").to_owned(),
-                aliases: o["aliases"]
-                    .as_array()
-                    .map(|a| {
-                        a.iter()
-                            .filter_map(|x| x.as_str().map(str::to_owned))
-                            .collect()
-                    })
-                    .unwrap_or_default(),
-                colors: parse_colors(&o["colors"])
-                    .map_err(|e| format!("objects.json: {name:?}: {e}"))?,
-            })
-        })
-        .collect()
 }
 
 #[cfg(test)]
