@@ -1,11 +1,13 @@
-//! From a fit to a `blox_core::Design`: block names, types, colours (see
-//! [`crate::colors`]: the type's own, the icon's, the object's regions, else a
-//! palette of its category) and the metadata that says where the design came from.
+//! From a fit to a `blox_core::Design`: the fit's blocks ([`crate::fit::blocks_of`]:
+//! named, typed, dropped) with colours (see [`crate::colors`]: the type's own, the
+//! icon's, the object's regions, else a palette of its category) and the metadata
+//! that says where the design came from. This module reads the fit, never the other
+//! way round.
 
 use crate::colors::{ColorRegion, region_colour};
-use crate::fit::{Fit, Kind, Piece, Target};
+use crate::fit::{Fit, Target, blocks_of};
 use crate::raster::Silhouette;
-use blox_core::{Block, BlockSet, Design, Position, Shape};
+use blox_core::{Block, BlockSet, Design};
 use serde_json::{Map, Value, json};
 
 /// Two alternating colours per category (RGBA 0-1), chosen to look like the thing.
@@ -26,60 +28,6 @@ pub fn palette(category: &str) -> [[f64; 4]; 2] {
         "letters" => [c(0.20, 0.45, 0.85), c(0.95, 0.65, 0.15)],
         _ => [c(0.55, 0.60, 0.70), c(0.85, 0.55, 0.30)],
     }
-}
-
-/// A short word for a block as placed: "post", "bar", "cube", "plate", "drum"...
-fn role(k: &Kind) -> &'static str {
-    match k.dims.shape() {
-        Shape::Cylinder if k.h < k.w / 3.0 => "disc",
-        Shape::Cylinder => "cylinder",
-        Shape::Cuboid if (k.w - k.h).abs() < 1e-6 => "cube",
-        Shape::Cuboid if k.h > k.w => "post",
-        Shape::Cuboid if k.h < 22.0 => "slab",
-        Shape::Cuboid => "bar",
-    }
-}
-
-/// Colour of block `i` (dropped) of a design.
-pub type Colouring<'a> = &'a dyn Fn(usize, &Block) -> [f64; 4];
-
-/// The blocks of `pieces` in drop order (y = 0, yaw 0, z from the drop), grey, or
-/// coloured by `colour(i, &block)`.
-pub fn blocks_of(
-    pieces: &[Piece],
-    kinds: &[Kind],
-    set: &BlockSet,
-    colour: Option<Colouring>,
-) -> Vec<Block> {
-    let mut blocks: Vec<Block> = pieces
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let k = &kinds[p.kind as usize];
-            let dims = k.dims;
-            Block {
-                name: format!("{}-{}", role(k), i + 1),
-                shape: dims.shape(),
-                dimensions: dims,
-                color: blox_core::design::DEFAULT_COLOR,
-                position: Position {
-                    x: p.x,
-                    y: 0.0,
-                    z: None,
-                },
-                yaw: 0.0,
-                block_type: Some(set.types[k.type_index].name.clone()),
-                extra: Map::new(),
-            }
-        })
-        .collect();
-    blox_sim::drop_blocks(&mut blocks);
-    if let Some(f) = colour {
-        for (i, b) in blocks.iter_mut().enumerate() {
-            b.color = f(i, b);
-        }
-    }
-    blocks
 }
 
 /// The icon's colour under a block: the commonest colour (in 4-bit bins, then

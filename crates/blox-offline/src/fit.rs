@@ -25,7 +25,7 @@
 use crate::raster::Silhouette;
 use crate::statics::{self, Loads, Placed, Screen};
 use blox_core::rng::{ChaCha8Rng, seeded};
-use blox_core::{BlockSet, Dimensions};
+use blox_core::{Block, BlockSet, Dimensions, Position, Shape};
 use blox_equilibrium::{RobustOptions, Robustness, check_robust};
 use rand::Rng;
 use rayon::prelude::*;
@@ -102,6 +102,60 @@ pub fn kinds(set: &BlockSet) -> Vec<Kind> {
 pub struct Piece {
     pub kind: u16,
     pub x: f64,
+}
+
+/// A short word for a block as placed: "post", "bar", "cube", "plate", "drum"...
+fn role(k: &Kind) -> &'static str {
+    match k.dims.shape() {
+        Shape::Cylinder if k.h < k.w / 3.0 => "disc",
+        Shape::Cylinder => "cylinder",
+        Shape::Cuboid if (k.w - k.h).abs() < 1e-6 => "cube",
+        Shape::Cuboid if k.h > k.w => "post",
+        Shape::Cuboid if k.h < 22.0 => "slab",
+        Shape::Cuboid => "bar",
+    }
+}
+
+/// Colour of block `i` (dropped) of a design.
+pub type Colouring<'a> = &'a dyn Fn(usize, &Block) -> [f64; 4];
+
+/// The blocks of `pieces` in drop order (y = 0, yaw 0, z from the drop), grey, or
+/// coloured by `colour(i, &block)`.
+pub fn blocks_of(
+    pieces: &[Piece],
+    kinds: &[Kind],
+    set: &BlockSet,
+    colour: Option<Colouring>,
+) -> Vec<Block> {
+    let mut blocks: Vec<Block> = pieces
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let k = &kinds[p.kind as usize];
+            let dims = k.dims;
+            Block {
+                name: format!("{}-{}", role(k), i + 1),
+                shape: dims.shape(),
+                dimensions: dims,
+                color: blox_core::design::DEFAULT_COLOR,
+                position: Position {
+                    x: p.x,
+                    y: 0.0,
+                    z: None,
+                },
+                yaw: 0.0,
+                block_type: Some(set.types[k.type_index].name.clone()),
+                extra: serde_json::Map::new(),
+            }
+        })
+        .collect();
+    blox_sim::drop_blocks(&mut blocks);
+    if let Some(f) = colour {
+        for (i, b) in blocks.iter_mut().enumerate() {
+            b.color = f(i, b);
+        }
+    }
+    blocks
 }
 
 /// The silhouette placed in the x-z plane at one scale: bottom on the table,
@@ -970,7 +1024,7 @@ fn physics_repair(
         if pieces.is_empty() {
             break;
         }
-        let blocks = crate::design::blocks_of(&pieces, p.kinds, set, None);
+        let blocks = blocks_of(&pieces, p.kinds, set, None);
         let bad = match blox_sim::check_prefixes(&blocks, params).first_unstable {
             Some(bad) => bad,
             None => match check_robust(&blocks, params, ropts) {

@@ -123,6 +123,8 @@ fn main() {
         Command::Synth(a) => commands::perceive::run_synth(a),
         Command::Plan(a) => commands::plan::run(a),
         Command::Urscript(a) => commands::urscript::run(a),
+        // --sim: trials in the digital twin; otherwise a UR controller.
+        Command::Assemble(a) if a.sim => commands::assemble_sim::run(a),
         Command::Assemble(a) => commands::assemble::run(a),
         Command::Export(a) => commands::export::run(a),
         Command::Instructions(a) => commands::instructions::run(a),

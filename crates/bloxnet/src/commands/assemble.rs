@@ -187,10 +187,9 @@ fn write_file(path: &Path, text: &str) -> Result<(), CliError> {
     std::fs::write(path, text).map_err(|e| CliError::write(path, e))
 }
 
+/// On a controller (`--robot`). `main` sends `--sim` to `assemble_sim`, which reads
+/// these arguments, so this module never calls it back.
 pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
-    if args.sim {
-        return crate::commands::assemble_sim::run(args);
-    }
     let Some(host) = &args.robot else {
         return Err(CliError::Usage(
             "say where to assemble: --sim (digital twin) or --robot HOST (a UR controller)".into(),
