@@ -14,11 +14,12 @@
 //! - Other 4xx fail at once ([`VlmError::Rejected`]).
 
 use crate::error::{Secret, VlmError, body_excerpt, redact};
+use crate::stats::ClientStats;
 use crate::types::{ChatRequest, ChatResponse};
 use crate::{Vlm, VlmFuture};
 use std::sync::Arc;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::Semaphore;
 
@@ -148,29 +149,6 @@ impl VlmConfig {
             Err(_) => self.base_url.trim().to_owned(),
         };
         redact(&shown, self.api_key.as_ref())
-    }
-}
-
-/// Counters of one client (all callers together).
-#[derive(Debug, Default)]
-pub struct ClientStats {
-    /// HTTP requests sent (every attempt counts).
-    pub requests: AtomicU64,
-    /// Attempts after the first one of a call.
-    pub retries: AtomicU64,
-    /// Calls that failed for good.
-    pub failures: AtomicU64,
-}
-
-impl ClientStats {
-    pub fn requests(&self) -> u64 {
-        self.requests.load(Ordering::Relaxed)
-    }
-    pub fn retries(&self) -> u64 {
-        self.retries.load(Ordering::Relaxed)
-    }
-    pub fn failures(&self) -> u64 {
-        self.failures.load(Ordering::Relaxed)
     }
 }
 

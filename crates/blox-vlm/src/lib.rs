@@ -10,20 +10,27 @@
 //!   messages with image bytes), never of the key; a repeated request costs nothing.
 //! - [`Transcript`]: a record of every exchange, written as Markdown with the images
 //!   as files.
+//! - `http` (feature, default): [`HttpVlm`] and its dependencies (reqwest, tokio).
+//!   Without it the crate is the trait, the types, the cache and transcripts, so a
+//!   designer that never calls a model (blox-offline) does not link an HTTP client.
 //! - `testkit` (feature): a loopback HTTP server that replays scripted answers,
 //!   injects faults and records requests, for tests and benchmarks.
 
 pub mod cache;
+#[cfg(feature = "http")]
 pub mod client;
 pub mod error;
+pub mod stats;
 #[cfg(feature = "testkit")]
 pub mod testkit;
 pub mod transcript;
 pub mod types;
 
 pub use cache::{CacheStats, CachedVlm, cache_key};
-pub use client::{ClientStats, DEFAULT_BASE_URL, HttpVlm, VlmConfig};
+#[cfg(feature = "http")]
+pub use client::{DEFAULT_BASE_URL, HttpVlm, VlmConfig};
 pub use error::{Secret, VlmError, redact};
+pub use stats::ClientStats;
 pub use transcript::{Transcript, TranscriptEntry};
 pub use types::{ChatRequest, ChatResponse, ContentPart, Message, Role, Usage, png_data_url};
 
