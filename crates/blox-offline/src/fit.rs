@@ -24,10 +24,10 @@
 
 use crate::raster::Silhouette;
 use crate::statics::{self, Loads, Placed, Screen};
-use blox_core::{BlockSet, Dimensions};
+use blox_core::rng::{ChaCha8Rng, seeded};
+use blox_core::{Block, BlockSet, Dimensions, Position, Shape};
 use blox_equilibrium::{RobustOptions, Robustness, check_robust};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -102,6 +102,60 @@ pub fn kinds(set: &BlockSet) -> Vec<Kind> {
 pub struct Piece {
     pub kind: u16,
     pub x: f64,
+}
+
+/// A short word for a block as placed: "post", "bar", "cube", "plate", "drum"...
+fn role(k: &Kind) -> &'static str {
+    match k.dims.shape() {
+        Shape::Cylinder if k.h < k.w / 3.0 => "disc",
+        Shape::Cylinder => "cylinder",
+        Shape::Cuboid if (k.w - k.h).abs() < 1e-6 => "cube",
+        Shape::Cuboid if k.h > k.w => "post",
+        Shape::Cuboid if k.h < 22.0 => "slab",
+        Shape::Cuboid => "bar",
+    }
+}
+
+/// Colour of block `i` (dropped) of a design.
+pub type Colouring<'a> = &'a dyn Fn(usize, &Block) -> [f64; 4];
+
+/// The blocks of `pieces` in drop order (y = 0, yaw 0, z from the drop), grey, or
+/// coloured by `colour(i, &block)`.
+pub fn blocks_of(
+    pieces: &[Piece],
+    kinds: &[Kind],
+    set: &BlockSet,
+    colour: Option<Colouring>,
+) -> Vec<Block> {
+    let mut blocks: Vec<Block> = pieces
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let k = &kinds[p.kind as usize];
+            let dims = k.dims;
+            Block {
+                name: format!("{}-{}", role(k), i + 1),
+                shape: dims.shape(),
+                dimensions: dims,
+                color: blox_core::design::DEFAULT_COLOR,
+                position: Position {
+                    x: p.x,
+                    y: 0.0,
+                    z: None,
+                },
+                yaw: 0.0,
+                block_type: Some(set.types[k.type_index].name.clone()),
+                extra: serde_json::Map::new(),
+            }
+        })
+        .collect();
+    blox_sim::drop_blocks(&mut blocks);
+    if let Some(f) = colour {
+        for (i, b) in blocks.iter_mut().enumerate() {
+            b.color = f(i, b);
+        }
+    }
+    blocks
 }
 
 /// The silhouette placed in the x-z plane at one scale: bottom on the table,
@@ -745,7 +799,7 @@ impl<'a> Problem<'a> {
 
     /// Simulated annealing from `start`; returns the best design seen.
     fn anneal(&self, start: Vec<Piece>, seed: u64, s: &mut Scratch, evals: &mut u64) -> Vec<Piece> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut rng = seeded(seed);
         let mut cur = start;
         let mut cur_score = self.evaluate(&cur, s).map_or(f64::NEG_INFINITY, |v| v.0);
         let mut best = (cur_score, cur.clone());
@@ -866,7 +920,7 @@ pub fn fit(sil: &Silhouette, set: &BlockSet, opts: &FitOptions) -> Result<Fit, F
                 ^ (r as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
             // The first chain of a scale starts from the plain greedy design, the
             // others from randomised ones.
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5151);
+            let mut rng = seeded(seed ^ 0x5151);
             let g = p.greedy(Vec::new(), &mut s, &mut evals, (r > 0).then_some(&mut rng));
             let a = p.anneal(g, seed, &mut s, &mut evals);
             let a = p.greedy(a, &mut s, &mut evals, None);
@@ -970,7 +1024,7 @@ fn physics_repair(
         if pieces.is_empty() {
             break;
         }
-        let blocks = crate::design::blocks_of(&pieces, p.kinds, set, None);
+        let blocks = blocks_of(&pieces, p.kinds, set, None);
         let bad = match blox_sim::check_prefixes(&blocks, params).first_unstable {
             Some(bad) => bad,
             None => match check_robust(&blocks, params, ropts) {

@@ -105,6 +105,8 @@ fn main() {
     // Like other Unix tools, end quietly when the reader of our output goes away
     // (`bloxnet check --json d.json | head`) instead of panicking on a broken pipe.
     #[cfg(unix)]
+    #[allow(unsafe_code)]
+    // SAFETY: restoring a signal's default disposition before any thread starts.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
@@ -122,6 +124,8 @@ fn main() {
         Command::Synth(a) => commands::perceive::run_synth(a),
         Command::Plan(a) => commands::plan::run(a),
         Command::Urscript(a) => commands::urscript::run(a),
+        // --sim: trials in the digital twin; otherwise a UR controller.
+        Command::Assemble(a) if a.sim => commands::assemble_sim::run(a),
         Command::Assemble(a) => commands::assemble::run(a),
         Command::Export(a) => commands::export::run(a),
         Command::Instructions(a) => commands::instructions::run(a),
