@@ -172,6 +172,7 @@ fn agrees_with_the_paper_simulator_on_clear_prefixes() {
         "{pct:.2}% agreement on the clear prefixes of fixtures/stability"
     );
     let readme = std::fs::read_to_string(fixtures("").join("../README.md")).expect("README.md");
-    let published = format!("Static equilibrium agrees with PyBullet on {pct:.1} % of the clear prefixes");
+    let published =
+        format!("Static equilibrium agrees with PyBullet on {pct:.1} % of the clear prefixes");
     assert!(readme.contains(&published), "README lacks {published:?}");
 }

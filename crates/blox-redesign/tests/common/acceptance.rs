@@ -2,6 +2,8 @@
 //! `acceptance` example (which prints the table) and `tests/acceptance.rs` (which
 //! holds the README's figures): per design, the robustness before and after the
 //! default redesign, the moves and the time.
+// Each of the two users reads a different part of it.
+#![allow(dead_code)]
 
 use blox_core::Design;
 use blox_redesign::{RedesignParams, RedesignReport, RobustnessParams, RobustnessReport};
