@@ -469,6 +469,27 @@ fn summary(c: &Checked) -> StabilitySummary {
     }
 }
 
+/// What a candidate's folder collects while it runs: the files written, the images
+/// the transcript can link to, and the transcript itself.
+struct CandidateFiles {
+    dir: PathBuf,
+    files: Vec<String>,
+    known: HashMap<String, String>,
+    transcript: Transcript,
+}
+
+impl CandidateFiles {
+    /// Writes a picture into the folder; the transcript links it by its bytes.
+    fn save_png(&mut self, folder: &RunFolder, name: &str, png: &[u8]) -> Result<(), RunError> {
+        folder.write(&self.dir.join(name), png)?;
+        self.known
+            .entry(image_digest(png))
+            .or_insert_with(|| name.to_owned());
+        self.files.push(name.to_owned());
+        Ok(())
+    }
+}
+
 async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> {
     let t0 = Instant::now();
     let setup = &shared.setup;
@@ -481,22 +502,22 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         progress: progress.clone(),
     };
     let mut draft = setup.designer.draft(&job).await;
-    let dir = shared.folder.candidate_dir(k);
-    let mut files: Vec<String> = Vec::new();
-    let mut known: HashMap<String, String> = HashMap::new();
-    let mut transcript = std::mem::take(&mut draft.transcript);
+    let mut out = CandidateFiles {
+        dir: shared.folder.candidate_dir(k),
+        files: Vec::new(),
+        known: HashMap::new(),
+        transcript: std::mem::take(&mut draft.transcript),
+    };
     for (name, png) in std::mem::take(&mut draft.images) {
-        shared.folder.write(&dir.join(&name), &png)?;
-        known.insert(image_digest(&png), name.clone());
-        files.push(name);
+        out.save_png(&shared.folder, &name, &png)?;
     }
     let Some(design) = draft.design.take() else {
         let reason = draft.failure.take().unwrap_or_else(|| "no design".into());
         progress.candidate(k, &format!("failed: {reason}"));
         let mut r = failed_report(k, reason, draft, t0.elapsed().as_secs_f64());
-        write_transcript(&dir, &transcript, k, &known, &mut files)?;
-        r.files = files;
-        shared.folder.write_json(&dir.join("result.json"), &r)?;
+        write_transcript(&out.dir, &out.transcript, k, &out.known, &mut out.files)?;
+        r.files = out.files;
+        shared.folder.write_json(&out.dir.join("result.json"), &r)?;
         shared.done.lock().unwrap()[k] = Some(r.clone());
         write_report(&shared, None, None, "running")?;
         return Ok(Finished {
@@ -514,7 +535,7 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
             crate::views::cpu(move || check_design(&design, &params)).await
         }
     };
-    let mut current = judge_design(&shared, k, "", checked, &mut transcript).await;
+    let mut current = judge_design(&shared, k, "", checked, &mut out.transcript).await;
     // Calls of the first rating; those of the look rounds go into `draft.stats`.
     let first_rating_stats = current.rating.stats;
     let mut look = Vec::new();
@@ -523,134 +544,29 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         let Some(why) = current.rating.miss(&cfg.target) else {
             break;
         };
-        let (Ok(iso), Ok(front)) = (&current.iso, &current.front) else {
-            break;
-        };
-        progress.candidate(k, &format!("look {round}: {why}"));
-        let request = LookRequest {
-            round,
-            conversation: conversation.clone(),
-            facts: LookFacts {
-                target: cfg.target.clone(),
-                design_json: json_lines(&current.checked.design.to_value()["blocks"]),
-                description: current.rating.description.clone(),
-                guesses: current.rating.guesses.clone(),
-                target_rank: current.rating.target_rank,
-                score: current.rating.score,
-                reason: current.rating.reason.clone(),
-            },
-            views: vec![iso.clone(), front.clone()],
-        };
-        let Some(mut revision) = setup.designer.revise(&job, request).await else {
-            break; // this designer does not revise
-        };
-        let mut rec = LookRecord {
+        let Some((record, revised)) = look_round(
+            &shared,
+            &job,
             round,
             why,
-            guesses_before: current.rating.guesses.clone(),
-            target_rank_before: current.rating.target_rank,
-            rating_before: current.rating.score,
-            standing_after: None,
-            guesses_after: Vec::new(),
-            target_rank_after: None,
-            rating_after: None,
-            votes_before: 0,
-            votes_after: 0,
-            decided_by: None,
-            revision_kept: false,
-            outcome: String::new(),
-            calls: revision.stats.calls,
-            images: Vec::new(),
-        };
-        for (view, png) in [("iso", iso), ("front", front)] {
-            let name = format!("look-{round}-before-{view}.png");
-            shared.folder.write(&dir.join(&name), png)?;
-            known.insert(image_digest(png), name.clone());
-            rec.images.push(name.clone());
-            files.push(name);
-        }
-        for (name, png) in std::mem::take(&mut revision.images) {
-            shared.folder.write(&dir.join(&name), &png)?;
-            known.insert(image_digest(&png), name.clone());
-            files.push(name);
-        }
-        transcript.extend(std::mem::take(&mut revision.transcript));
-        draft.stages.append(&mut revision.stages);
-        draft.feedback.append(&mut revision.feedback);
-        draft.stats.add(&revision.stats);
-        let (Some(_), Some(checked)) = (revision.design.take(), revision.checked.take()) else {
-            rec.outcome = format!(
-                "no usable revision ({}); previous design kept",
-                revision.failure.as_deref().unwrap_or("no design")
-            );
-            look.push(rec);
-            break;
-        };
-        let tag = format!("look-{round} ");
-        let after = judge_design(&shared, k, &tag, checked, &mut transcript).await;
-        rec.calls += after.rating.stats.calls;
-        draft.stats.add(&after.rating.stats);
-        rec.standing_after = Some(after.standing().name().to_owned());
-        rec.guesses_after = after.rating.guesses.clone();
-        rec.target_rank_after = after.rating.target_rank;
-        rec.rating_after = after.rating.score;
-        for (view, png) in [("iso", &after.iso), ("front", &after.front)] {
-            if let Ok(png) = png {
-                let name = format!("look-{round}-after-{view}.png");
-                shared.folder.write(&dir.join(&name), png)?;
-                known.insert(image_digest(png), name.clone());
-                rec.images.push(name.clone());
-                files.push(name);
-            }
-        }
-        if after.standing() < current.standing() {
-            // The revision must keep every block standing (and robust if it was).
-            rec.outcome = format!(
-                "previous design kept: the revision is {} where the design was {}",
-                after.standing().name(),
-                current.standing().name()
-            );
-            look.push(rec);
-            break;
-        }
-        let (Some(before_c), Some(after_c)) = (current.contender(0), after.contender(1)) else {
-            rec.outcome = "previous design kept: the revision could not be drawn".into();
-            look.push(rec);
-            break;
-        };
-        progress.candidate(k, &format!("look {round}: comparing"));
-        let (m, t, stats) = judge_pair(
-            setup.judge.as_ref(),
-            round,
-            &format!("look-{round}"),
-            ["before", "after"],
-            &before_c,
-            &after_c,
+            &current,
+            &conversation,
+            &mut draft,
+            &mut out,
         )
-        .await;
-        transcript.extend(t);
-        rec.calls += stats.calls;
-        draft.stats.add(&stats);
-        rec.votes_before = m.votes_a;
-        rec.votes_after = m.votes_b;
-        rec.decided_by = Some(m.decided_by.clone());
-        if m.winner == 1 {
-            rec.revision_kept = true;
-            rec.outcome = format!(
-                "revision kept (votes {}-{} for it, {})",
-                m.votes_b, m.votes_a, m.decided_by
-            );
-            look.push(rec);
-            current = after;
-            conversation = revision.conversation;
-        } else {
-            rec.outcome = format!(
-                "previous design kept (votes {}-{} for it, {})",
-                m.votes_a, m.votes_b, m.decided_by
-            );
-            look.push(rec);
+        .await?
+        else {
+            break; // this designer does not revise, or there is nothing to show
+        };
+        let kept = record.revision_kept;
+        look.push(record);
+        match revised {
+            Some((judged, conv)) if kept => {
+                current = judged;
+                conversation = conv;
+            }
             // The same request would get the same revision: no further round.
-            break;
+            _ => break,
         }
     }
     let Judged {
@@ -674,16 +590,14 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     let design_json = design_out.to_json_pretty();
     shared
         .folder
-        .write(&dir.join("design.json"), design_json.as_bytes())?;
-    files.push("design.json".into());
+        .write(&out.dir.join("design.json"), design_json.as_bytes())?;
+    out.files.push("design.json".into());
     for (name, png) in [("iso.png", &iso), ("y.png", &front)] {
         if let Ok(png) = png {
-            shared.folder.write(&dir.join(name), png)?;
-            known.entry(image_digest(png)).or_insert(name.into());
-            files.push(name.into());
+            out.save_png(&shared.folder, name, png)?;
         }
     }
-    write_transcript(&dir, &transcript, k, &known, &mut files)?;
+    write_transcript(&out.dir, &out.transcript, k, &out.known, &mut out.files)?;
     let mut stats = draft.stats;
     stats.add(&first_rating_stats);
     let st = summary(&checked);
@@ -710,13 +624,13 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         stats,
         seconds: t0.elapsed().as_secs_f64(),
         files: {
-            files.push("result.json".into());
-            files
+            out.files.push("result.json".into());
+            out.files
         },
     };
     shared
         .folder
-        .write_json(&dir.join("result.json"), &report)?;
+        .write_json(&out.dir.join("result.json"), &report)?;
     shared.done.lock().unwrap()[k] = Some(report.clone());
     write_report(&shared, None, None, "running")?;
     progress.candidate(k, &status);
@@ -736,6 +650,148 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         design_json: Some(design_json),
         blocks: Some((checked.design.blocks, after)),
     })
+}
+
+/// One look-and-revise round of candidate `job.index` (`why`: the rating's miss):
+/// the revision request, the revision's check, rating and comparison with
+/// `current` in both orders. `None` when the designer does not revise or the
+/// pictures are missing; else the round's record and, when a revision stood at
+/// least as well as `current`, the revision judged and its conversation. The
+/// revision's stages, feedback, calls, pictures and transcript go into `draft` and
+/// `out`.
+#[allow(clippy::too_many_arguments)]
+async fn look_round(
+    shared: &Shared,
+    job: &CandidateJob,
+    round: usize,
+    why: String,
+    current: &Judged,
+    conversation: &[blox_vlm::Message],
+    draft: &mut Draft,
+    out: &mut CandidateFiles,
+) -> Result<Option<(LookRecord, Option<(Judged, Vec<blox_vlm::Message>)>)>, RunError> {
+    let setup = &shared.setup;
+    let cfg = &setup.config;
+    let k = job.index;
+    let (Ok(iso), Ok(front)) = (&current.iso, &current.front) else {
+        return Ok(None);
+    };
+    setup.progress.candidate(k, &format!("look {round}: {why}"));
+    let r = &current.rating;
+    let request = LookRequest {
+        round,
+        conversation: conversation.to_vec(),
+        facts: LookFacts {
+            target: cfg.target.clone(),
+            design_json: json_lines(&current.checked.design.to_value()["blocks"]),
+            description: r.description.clone(),
+            guesses: r.guesses.clone(),
+            target_rank: r.target_rank,
+            score: r.score,
+            reason: r.reason.clone(),
+        },
+        views: vec![iso.clone(), front.clone()],
+    };
+    let Some(mut revision) = setup.designer.revise(job, request).await else {
+        return Ok(None);
+    };
+    let mut rec = LookRecord {
+        round,
+        why,
+        guesses_before: r.guesses.clone(),
+        target_rank_before: r.target_rank,
+        rating_before: r.score,
+        standing_after: None,
+        guesses_after: Vec::new(),
+        target_rank_after: None,
+        rating_after: None,
+        votes_before: 0,
+        votes_after: 0,
+        decided_by: None,
+        revision_kept: false,
+        outcome: String::new(),
+        calls: revision.stats.calls,
+        images: Vec::new(),
+    };
+    for (view, png) in [("iso", iso), ("front", front)] {
+        let name = format!("look-{round}-before-{view}.png");
+        out.save_png(&shared.folder, &name, png)?;
+        rec.images.push(name);
+    }
+    for (name, png) in std::mem::take(&mut revision.images) {
+        out.save_png(&shared.folder, &name, &png)?;
+    }
+    out.transcript
+        .extend(std::mem::take(&mut revision.transcript));
+    draft.stages.append(&mut revision.stages);
+    draft.feedback.append(&mut revision.feedback);
+    draft.stats.add(&revision.stats);
+    let (Some(_), Some(checked)) = (revision.design.take(), revision.checked.take()) else {
+        rec.outcome = format!(
+            "no usable revision ({}); previous design kept",
+            revision.failure.as_deref().unwrap_or("no design")
+        );
+        return Ok(Some((rec, None)));
+    };
+    let tag = format!("look-{round} ");
+    let after = judge_design(shared, k, &tag, checked, &mut out.transcript).await;
+    rec.calls += after.rating.stats.calls;
+    draft.stats.add(&after.rating.stats);
+    rec.standing_after = Some(after.standing().name().to_owned());
+    rec.guesses_after = after.rating.guesses.clone();
+    rec.target_rank_after = after.rating.target_rank;
+    rec.rating_after = after.rating.score;
+    for (view, png) in [("iso", &after.iso), ("front", &after.front)] {
+        if let Ok(png) = png {
+            let name = format!("look-{round}-after-{view}.png");
+            out.save_png(&shared.folder, &name, png)?;
+            rec.images.push(name);
+        }
+    }
+    if after.standing() < current.standing() {
+        // The revision must keep every block standing (and robust if it was).
+        rec.outcome = format!(
+            "previous design kept: the revision is {} where the design was {}",
+            after.standing().name(),
+            current.standing().name()
+        );
+        return Ok(Some((rec, None)));
+    }
+    let (Some(before_c), Some(after_c)) = (current.contender(0), after.contender(1)) else {
+        rec.outcome = "previous design kept: the revision could not be drawn".into();
+        return Ok(Some((rec, None)));
+    };
+    setup
+        .progress
+        .candidate(k, &format!("look {round}: comparing"));
+    let (m, t, stats) = judge_pair(
+        setup.judge.as_ref(),
+        round,
+        &format!("look-{round}"),
+        ["before", "after"],
+        &before_c,
+        &after_c,
+    )
+    .await;
+    out.transcript.extend(t);
+    rec.calls += stats.calls;
+    draft.stats.add(&stats);
+    rec.votes_before = m.votes_a;
+    rec.votes_after = m.votes_b;
+    rec.decided_by = Some(m.decided_by.clone());
+    rec.revision_kept = m.winner == 1;
+    rec.outcome = if rec.revision_kept {
+        format!(
+            "revision kept (votes {}-{} for it, {})",
+            m.votes_b, m.votes_a, m.decided_by
+        )
+    } else {
+        format!(
+            "previous design kept (votes {}-{} for it, {})",
+            m.votes_a, m.votes_b, m.decided_by
+        )
+    };
+    Ok(Some((rec, Some((after, revision.conversation)))))
 }
 
 /// A checked design with what the run knows of it: the robustness verdict, the two
