@@ -22,8 +22,8 @@
 //!   margin of at least 0.2 and the dynamic check holding for seeded jittered
 //!   copies (1 mm, 1 degree); [`Robustness::summary`], its short form in design
 //!   files.
-//! - [`weakspots`]: the weak-spot map: an iso render with blocks coloured by margin
-//!   and a colour bar.
+//! - [`weakspots`]: the weak-spot map's colours: each block's from its margin, and
+//!   the scale they are read on (blox-render draws the picture).
 //!
 //! Pure computation over plain serde types; the formulation, the margin's
 //! definition and the measured agreement with the paper's simulator are in
@@ -68,4 +68,4 @@ pub use model::{FrictionModel, SolveStatus};
 pub use robust::{
     PrefixRobustness, RobustOptions, Robustness, RobustnessSummary, check_robust, jittered,
 };
-pub use weakspots::{margin_color, weak_spot_colors, weak_spot_frame};
+pub use weakspots::{margin_color, weak_spot_colors};

@@ -8,7 +8,7 @@
 use blox_core::Design;
 use blox_equilibrium::{
     EquilibriumOptions, LimitMode, MarginScope, SolveStatus, Verdict, block_margin,
-    check_equilibrium, margin_feedback, weak_spot_frame,
+    check_equilibrium, margin_feedback,
 };
 use blox_sim::{PhysicsParams, drop_design};
 
@@ -359,7 +359,7 @@ fn bad_numbers_and_options_are_errors_not_panics() {
 }
 
 #[test]
-fn the_weak_spot_map_colours_blocks_and_draws_its_scale() {
+fn the_weak_spot_map_colours_blocks_on_its_scale() {
     let d = design(
         &[
             cuboid("body", PLATE, 0.0, 0.0, 0.0),
@@ -372,11 +372,11 @@ fn the_weak_spot_map_colours_blocks_and_draws_its_scale() {
     // The weak neck is red-orange, the plate green.
     assert!(colors[1][0] > colors[1][1], "{colors:?}");
     assert!(colors[0][1] > colors[0][0], "{colors:?}");
-    let f = weak_spot_frame(&d.blocks, &r, 320).unwrap();
-    assert_eq!((f.width, f.height), (320, 320));
-    assert!(f.count_id(1) > 100 && f.count_id(2) > 100);
-    // The colour bar starts with the scale's red at its top-left corner.
-    let red = blox_equilibrium::weakspots::scale_color(0.0).map(|v| (v * 255.0).round() as u8);
-    let px = (320 / 160) as u32;
-    assert_eq!(f.rgb_at(3 * px, 3 * px + 1), Some(red));
+    // The scale's ticks run up to its top, in order.
+    let ticks = blox_equilibrium::weakspots::SCALE_TICKS;
+    assert!(ticks.windows(2).all(|w| w[0].0 < w[1].0));
+    assert_eq!(
+        ticks[ticks.len() - 1].0,
+        blox_equilibrium::weakspots::SCALE_TOP
+    );
 }

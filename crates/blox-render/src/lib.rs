@@ -11,11 +11,16 @@
 //!   [`render_pinhole`] renders a [`PinholeCamera`] (OpenCV convention).
 //! - A [`Frame`] holds RGB8, depth (mm, 0 = no hit) and ids (0 = background or
 //!   ground) and saves them as PNGs; [`side_by_side`] joins frames.
+//! - [`draw`]: the one 2D drawing module (bitmap font, text, boxes, lines, blending)
+//!   on frames and RGB images; [`render_iso_with_color_bar`] puts a value scale over
+//!   an iso render.
 //!
 //! World frame: Z up, millimetres. Bad input (empty image, NaN in a pose) gives a
 //! [`RenderError`], never a panic.
 
 mod camera;
+mod colorbar;
+pub mod draw;
 mod error;
 mod frame;
 mod glyph;
@@ -24,6 +29,7 @@ mod scene;
 mod trace;
 
 pub use camera::{OrthoCamera, OrthoOptions, PinholeCamera, View};
+pub use colorbar::{ColorBar, render_iso_with_color_bar};
 pub use error::{MAX_PIXELS, RenderError};
 pub use frame::{Frame, Gray16Image, side_by_side};
 pub use render::{

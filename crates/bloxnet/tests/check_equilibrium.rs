@@ -107,6 +107,10 @@ fn both_methods_and_the_weak_spot_map() {
     assert_eq!(v["equilibrium"]["blocks"].as_array().unwrap().len(), 10);
     let img = image::open(&png).expect("weak-spot PNG").to_rgb8();
     assert_eq!(img.dimensions(), (640, 640));
+    // The colour bar starts with the scale's red at its top-left corner (3 font
+    // pixels of 640 / 160 in).
+    let red = blox_equilibrium::weakspots::scale_color(0.0).map(|v| (v * 255.0).round() as u8);
+    assert_eq!(img.get_pixel(12, 13).0, red);
     // The table form: the dynamic table, then the equilibrium table.
     let o = run(&["check", s(&f), "--method", "both"]);
     assert_eq!(o.code, 0);

@@ -7,7 +7,10 @@ use crate::error::CliError;
 use crate::load;
 use blox_equilibrium::{
     EquilibriumOptions, EquilibriumReport, LimitMode, MarginScope, RobustOptions, Robustness,
-    Verdict, check_equilibrium, check_robust, margin_feedback, weak_spot_frame,
+    Verdict, check_equilibrium, check_robust, margin_feedback, weak_spot_colors,
+};
+use blox_render::{
+    ColorBar, Frame, RenderError, Style, render_iso_with_color_bar, scene_from_blocks,
 };
 use blox_sim::{PhysicsParams, StabilityReport, check_prefixes};
 use serde_json::json;
@@ -32,6 +35,25 @@ pub const EXIT_UNDECIDED: i32 = 3;
 
 /// Width and height (px) of the weak-spot map.
 const WEAK_SPOTS_PX: u32 = 640;
+
+/// The weak-spot map: `blocks` (dropped) in iso, each coloured by its margin in
+/// `report`, under the margin scale. blox-equilibrium says the colours and the
+/// scale, blox-render draws.
+fn weak_spot_frame(
+    blocks: &[blox_core::Block],
+    report: &EquilibriumReport,
+    size: u32,
+) -> Result<Frame, RenderError> {
+    use blox_equilibrium::weakspots::{OFF_SCALE, SCALE_TICKS, SCALE_TOP, scale_color};
+    let scene = scene_from_blocks(blocks, &Style::Colors(weak_spot_colors(report)));
+    let bar = ColorBar {
+        top: SCALE_TOP,
+        color: &scale_color,
+        ticks: &SCALE_TICKS,
+        swatches: &OFF_SCALE,
+    };
+    render_iso_with_color_bar(&scene, &bar, size)
+}
 
 #[derive(clap::Args)]
 pub struct CheckArgs {
