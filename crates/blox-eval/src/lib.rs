@@ -18,16 +18,17 @@
 //!   redesign (Table III).
 //! - [`report`]: `report.md`, `report.json`, a contact sheet of every design with
 //!   its label, and plots (Top-1 against N; completion with and without redesign),
-//!   drawn with the small bitmap font of [`draw`] (no system fonts).
+//!   drawn with plotters through [`plot`]'s backend and blox-render's bitmap font
+//!   (no system fonts).
 //!
 //! Libraries compute; the CLI (`bloxnet batch`, `bloxnet eval ...`) reads flags,
 //! builds the clients and prints.
 
 pub mod batch;
 pub mod constructability;
-pub mod draw;
 pub mod metrics;
 pub mod objects;
+pub mod plot;
 pub mod ranking;
 pub mod recognizability;
 pub mod report;

@@ -13,10 +13,17 @@
 
 use crate::batch::{DoneMarker, FailureRecord, object_dir, read_done, read_failure};
 use crate::constructability::{self, ConditionResult, ConstructabilityReport};
-use crate::draw::{Canvas, fit_text, text_width};
 use crate::objects::ObjectList;
+use crate::plot::{
+    GREY, INK, Key, LIGHT, LegendEntry, PictureBackend, TEXT, TickedAxis, blank, draw_head, err,
+    head_height, rgb,
+};
 use crate::recognizability::{self, RecognizabilityReport};
 use crate::{EvalError, read_json, write_atomic};
+use blox_render::draw::{Canvas, fit_text, text_width};
+use image::RgbImage;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
 use serde::Serialize;
 use serde_json::{Value, json};
 use std::fmt::Write as _;
@@ -93,15 +100,13 @@ pub fn write_report(dir: &Path, list: &ObjectList) -> Result<ReportFiles, EvalEr
         files.push("contact_sheet.png".into());
     }
     if let Some(r) = &recog {
-        top1_plot(r)
-            .save_png(&dir.join("plots/top1_vs_n.png"))
-            .map_err(EvalError::Io)?;
+        let img = top1_plot(r).map_err(EvalError::Io)?;
+        save_png(&img, &dir.join("plots/top1_vs_n.png"))?;
         files.push("plots/top1_vs_n.png".into());
     }
     if let Some(c) = &constr {
-        completion_plot(c)
-            .save_png(&dir.join("plots/completion.png"))
-            .map_err(EvalError::Io)?;
+        let img = completion_plot(c).map_err(EvalError::Io)?;
+        save_png(&img, &dir.join("plots/completion.png"))?;
         files.push("plots/completion.png".into());
     }
 
@@ -474,9 +479,6 @@ fn markdown(
     s
 }
 
-const INK: [u8; 3] = [30, 30, 30];
-const GREY: [u8; 3] = [140, 140, 140];
-const LIGHT: [u8; 3] = [225, 225, 225];
 const BLUE: [u8; 3] = [40, 90, 200];
 const RED: [u8; 3] = [200, 60, 50];
 const GREEN: [u8; 3] = [40, 150, 70];
@@ -501,9 +503,9 @@ fn contact_sheet(
     let top = 36;
     let w = cols * (TILE + PAD) + PAD;
     let h = top + rows * (TILE + CAPTION + PAD) + PAD;
-    let mut c = Canvas::new(w, h, [255; 3]);
+    let mut sheet = blank(w, h);
     let finished = st.iter().filter(|s| matches!(s, State::Done(_))).count();
-    c.text(
+    Canvas::of_image(&mut sheet).text(
         PAD as i64,
         10,
         &fit_text(
@@ -527,19 +529,28 @@ fn contact_sheet(
         let y = top + cy * (TILE + CAPTION + PAD);
         let o = &list.objects()[i];
         let mut second = String::new();
+        // Tiles are pasted into the image; everything else is drawn on it.
+        if let State::Done(m) = &st[i] {
+            let p: PathBuf = object_dir(dir, &o.slug()).join(&m.iso);
+            if let Ok(img) = image::open(&p) {
+                let t = img
+                    .resize(TILE, TILE, image::imageops::FilterType::Triangle)
+                    .to_rgb8();
+                let (ox, oy) = ((TILE - t.width()) / 2, (TILE - t.height()) / 2);
+                image::imageops::overlay(&mut sheet, &t, (x + ox) as i64, (y + oy) as i64);
+            } else {
+                Canvas::of_image(&mut sheet).fill_rect(
+                    x as i64,
+                    y as i64,
+                    TILE as i64,
+                    TILE as i64,
+                    LIGHT,
+                );
+            }
+        }
+        let mut c = Canvas::of_image(&mut sheet);
         match &st[i] {
             State::Done(m) => {
-                let p: PathBuf = object_dir(dir, &o.slug()).join(&m.iso);
-                match image::open(&p) {
-                    Ok(img) => {
-                        let t = img
-                            .resize(TILE, TILE, image::imageops::FilterType::Triangle)
-                            .to_rgb8();
-                        let (ox, oy) = ((TILE - t.width()) / 2, (TILE - t.height()) / 2);
-                        image::imageops::overlay(&mut c.img, &t, (x + ox) as i64, (y + oy) as i64);
-                    }
-                    Err(_) => c.fill_rect(x as i64, y as i64, TILE as i64, TILE as i64, LIGHT),
-                }
                 c.stroke_rect(x as i64, y as i64, TILE as i64, TILE as i64, 1, LIGHT);
                 second = format!(
                     "{} blocks{}",
@@ -591,122 +602,136 @@ fn contact_sheet(
             GREY,
         );
     }
-    c.save_png(&dir.join("contact_sheet.png"))
-        .map_err(EvalError::Io)
+    save_png(&sheet, &dir.join("contact_sheet.png"))
 }
 
-/// Axes of a 0-100 % plot: grid, tick labels, titles. Returns the mapping of a
-/// percentage to y.
-fn percent_axes(
-    c: &mut Canvas,
-    left: f64,
-    right: f64,
-    top: f64,
-    bottom: f64,
-    title: &str,
-    y_label: &str,
-) -> impl Fn(f64) -> f64 + use<> {
-    let y_of = move |p: f64| bottom - (bottom - top) * p / 100.0;
-    for k in 0..=5 {
-        let p = 20.0 * k as f64;
-        let y = y_of(p);
-        c.line((left, y), (right, y), 1, LIGHT);
-        let t = format!("{p:.0}%");
-        c.text(
-            left as i64 - 8 - text_width(&t, 1) as i64,
-            y as i64 - 3,
-            &t,
-            1,
-            INK,
-        );
-    }
-    c.line((left, top), (left, bottom), 2, INK);
-    c.line((left, bottom), (right, bottom), 2, INK);
-    c.text_centered(c.width() as i64 / 2, 12, title, 2, INK);
-    c.text_up(
-        14,
-        ((top + bottom) / 2.0) as i64 + text_width(y_label, 1) as i64 / 2,
-        y_label,
-        1,
-        INK,
-    );
-    y_of
+fn save_png(img: &RgbImage, path: &Path) -> Result<(), EvalError> {
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| EvalError::Io(format!("cannot encode {}: {e}", path.display())))?;
+    write_atomic(path, &bytes)
 }
 
-/// Top-1 accuracy against N, with chance.
-fn top1_plot(r: &RecognizabilityReport) -> Canvas {
+/// Top-1 accuracy against N, with chance (100/N), on a 0-100 % axis.
+fn top1_plot(r: &RecognizabilityReport) -> Result<RgbImage, String> {
     let (w, h) = (720u32, 460u32);
-    let mut c = Canvas::new(w, h, [255; 3]);
-    let (left, right, top, bottom) = (80.0, w as f64 - 30.0, 50.0, h as f64 - 60.0);
-    let y_of = percent_axes(
-        &mut c,
-        left,
-        right,
-        top,
-        bottom,
-        "TOP-1 ACCURACY AGAINST N",
-        "TOP-1 ACCURACY",
-    );
-    let ns: Vec<f64> = r.ns.iter().map(|&n| n as f64).collect();
-    let (lo, hi) = (ns[0], ns[ns.len() - 1]);
-    let x_of = |n: f64| {
-        if hi > lo {
-            left + 40.0 + (right - left - 80.0) * (n - lo) / (hi - lo)
-        } else {
-            (left + right) / 2.0
-        }
-    };
-    for &n in &ns {
-        let x = x_of(n);
-        c.line((x, bottom), (x, bottom + 5.0), 2, INK);
-        c.text_centered(x as i64, bottom as i64 + 10, &format!("{n:.0}"), 2, INK);
-    }
-    c.text_centered(
-        ((left + right) / 2.0) as i64,
-        bottom as i64 + 34,
-        "N (LABELS SHOWN)",
-        1,
-        INK,
-    );
-    let chance: Vec<(f64, f64)> = ns.iter().map(|&n| (x_of(n), y_of(100.0 / n))).collect();
+    let ns: Vec<f64> =
+        r.ns.iter()
+            .map(|&n| n as f64)
+            .filter(|&n| n > 0.0)
+            .collect();
     let judge: Vec<(f64, f64)> = r
         .metrics
         .iter()
-        .map(|m| (x_of(m.n as f64), y_of(m.top1_pct)))
+        .map(|m| (m.n as f64, m.top1_pct))
+        .filter(|p| p.0 > 0.0 && p.1.is_finite())
         .collect();
-    for win in chance.windows(2) {
-        c.dashed(win[0], win[1], 2, GREY, Some(6.0));
+    let chance: Vec<(f64, f64)> = ns.iter().map(|&n| (n, 100.0 / n)).collect();
+    let (lo, hi) = ns
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &n| {
+            (a.min(n), b.max(n))
+        });
+    // Some room either side, so the end points are not on the axes.
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
+    let pad = ((hi - lo) * 0.06).max(0.5);
+    let entries = [
+        LegendEntry {
+            name: format!("judge {}", r.model),
+            color: BLUE,
+            key: Key::Line,
+        },
+        LegendEntry {
+            name: "chance (100/N)".into(),
+            color: GREY,
+            key: Key::Dashed,
+        },
+    ];
+    let mut img = blank(w, h);
+    {
+        let root = PictureBackend::new(&mut img).into_drawing_area();
+        let (head, body) = root.split_vertically(head_height(entries.len()));
+        draw_head(&head, "Top-1 accuracy against N", 90, &entries)?;
+        let mut chart = ChartBuilder::on(&body)
+            .margin_right(30)
+            .margin_bottom(10)
+            .x_label_area_size(48)
+            .y_label_area_size(80)
+            .build_cartesian_2d(
+                TickedAxis {
+                    lo: lo - pad,
+                    hi: hi + pad,
+                    ticks: ns.clone(),
+                },
+                0f64..100f64,
+            )
+            .map_err(err)?;
+        percent_mesh(&mut chart, "N (labels shown)", "Top-1 accuracy", &|x| {
+            format!("{x:.0}")
+        })?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                chance.iter().copied(),
+                6,
+                5,
+                rgb(GREY).stroke_width(2),
+            ))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                chance
+                    .iter()
+                    .map(|&p| Circle::new(p, 3, rgb(GREY).filled())),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                judge.iter().copied(),
+                rgb(BLUE).stroke_width(3),
+            ))
+            .map_err(err)?;
+        chart
+            .draw_series(judge.iter().map(|&p| Circle::new(p, 5, rgb(BLUE).filled())))
+            .map_err(err)?;
+        // Each point's value beside it.
+        let label = ("sans-serif", TEXT).into_font().color(&rgb(BLUE));
+        chart
+            .draw_series(judge.iter().map(|&(n, v)| {
+                EmptyElement::at((n, v)) + Text::new(format!("{v:.0}%"), (8, -16), label.clone())
+            }))
+            .map_err(err)?;
+        root.present().map_err(err)?;
     }
-    for p in &chance {
-        c.disc(p.0, p.1, 3.0, GREY);
-    }
-    for win in judge.windows(2) {
-        c.line(win[0], win[1], 3, BLUE);
-    }
-    for (p, m) in judge.iter().zip(&r.metrics) {
-        c.disc(p.0, p.1, 5.0, BLUE);
-        let t = format!("{:.0}%", m.top1_pct);
-        c.text(p.0 as i64 + 8, p.1 as i64 - 16, &t, 1, BLUE);
-    }
-    // Legend, top right.
-    let lx = right as i64 - 210;
-    c.fill_rect(lx, top as i64 + 6, 18, 4, BLUE);
-    c.text(
-        lx + 26,
-        top as i64 + 5,
-        &fit_text(&format!("JUDGE {}", r.model), 1, 180),
-        1,
-        INK,
-    );
-    c.dashed(
-        (lx as f64, top + 22.0),
-        (lx as f64 + 18.0, top + 22.0),
-        2,
-        GREY,
-        Some(4.0),
-    );
-    c.text(lx + 26, top as i64 + 19, "CHANCE (100/N)", 1, INK);
-    c
+    Ok(img)
+}
+
+/// The axes of a 0-100 % plot and the grid: y ticks every 20 %, light grid lines,
+/// both axes described.
+fn percent_mesh(
+    chart: &mut ChartContext<'_, PictureBackend<'_>, Cartesian2d<TickedAxis, RangedCoordf64>>,
+    x_desc: &str,
+    y_desc: &str,
+    x_label: &dyn Fn(&f64) -> String,
+) -> Result<(), String> {
+    let tick = ("sans-serif", TEXT).into_font().color(&rgb(INK));
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .y_labels(6)
+        .y_label_formatter(&|y| format!("{y:.0}%"))
+        .x_label_formatter(x_label)
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(tick.clone())
+        .axis_desc_style(tick)
+        .bold_line_style(rgb(LIGHT))
+        .light_line_style(WHITE)
+        .axis_style(rgb(INK).stroke_width(2))
+        .draw()
+        .map_err(err)
 }
 
 /// Designs plotted one by one up to this many; beyond, the distribution.
@@ -716,16 +741,16 @@ const PER_DESIGN_BARS: usize = 40;
 /// (Table III), and the reset after redesign (Table II). Per design with the means
 /// for a few designs; for many, the share of designs in each 10 % band of
 /// completion (a 200-object batch would otherwise be a plot 11,000 px wide).
-fn completion_plot(r: &ConstructabilityReport) -> Canvas {
+fn completion_plot(r: &ConstructabilityReport) -> Result<RgbImage, String> {
     type Pick = fn(&crate::constructability::DesignRow) -> Option<&ConditionResult>;
     let all: [(&str, [u8; 3], Pick); 3] = [
-        ("SINGULATED, AS DESIGNED", RED, |d| {
+        ("singulated, as designed", RED, |d| {
             d.table_iii_as_designed.as_ref()
         }),
-        ("SINGULATED, REDESIGNED", GREEN, |d| {
+        ("singulated, redesigned", GREEN, |d| {
             d.table_iii_redesigned.as_ref()
         }),
-        ("RESET, REDESIGNED (TABLE II)", ORANGE, |d| {
+        ("reset, redesigned (Table II)", ORANGE, |d| {
             d.table_ii.as_ref()
         }),
     ];
@@ -744,11 +769,11 @@ fn completion_plot(r: &ConstructabilityReport) -> Canvas {
         .iter()
         .map(|(name, color, f)| {
             let m = mean(&completion(*f)).unwrap_or(0.0);
-            (format!("{name}: MEAN {m:.0}%"), *color)
+            (format!("{name}: mean {m:.0}%"), *color)
         })
         .collect();
     let mut groups: Vec<(String, Vec<Option<f64>>, bool)> = Vec::new();
-    let (title, y_label) = if r.designs.len() <= PER_DESIGN_BARS {
+    let (title, x_desc, y_desc) = if r.designs.len() <= PER_DESIGN_BARS {
         for d in &r.designs {
             let v = series
                 .iter()
@@ -760,8 +785,8 @@ fn completion_plot(r: &ConstructabilityReport) -> Canvas {
             .iter()
             .map(|(_, _, f)| mean(&completion(*f)))
             .collect();
-        groups.push(("MEAN".into(), means, true));
-        ("ASSEMBLIES COMPLETED", "% OF TRIALS COMPLETED")
+        groups.push(("mean".into(), means, true));
+        ("Assemblies completed", "design", "% of trials completed")
     } else {
         // Bands 0-9 %, ..., 90-99 %, and 100 % on its own.
         let band = |p: f64| ((p / 10.0).floor() as usize).min(10);
@@ -781,60 +806,92 @@ fn completion_plot(r: &ConstructabilityReport) -> Canvas {
             };
             groups.push((label, v, b == 10));
         }
-        ("DESIGNS BY % OF TRIALS COMPLETED", "% OF DESIGNS")
+        (
+            "Designs by % of trials completed",
+            "% of trials completed",
+            "% of designs",
+        )
     };
-    grouped_bars(title, y_label, &legend, &groups)
+    grouped_bars(title, x_desc, y_desc, &legend, &groups)
 }
 
 /// Grouped bars on a 0-100 % axis; `groups`: label, one value per series, whether
-/// the label is highlighted.
+/// the label is highlighted. Group labels are turned to run up from the x axis.
 fn grouped_bars(
     title: &str,
-    y_label: &str,
+    x_desc: &str,
+    y_desc: &str,
     legend: &[(String, [u8; 3])],
     groups: &[(String, Vec<Option<f64>>, bool)],
-) -> Canvas {
-    let bar = 14.0;
-    let group_w = bar * legend.len().max(1) as f64 + 14.0;
-    let (left, top, bottom_margin) = (80.0, 90.0, 130.0);
-    let w = (left + group_w * groups.len() as f64 + 30.0).max(720.0) as u32;
+) -> Result<RgbImage, String> {
+    const BAR: f64 = 14.0;
+    const LABELS: u32 = 130;
+    let group_w = BAR * legend.len().max(1) as f64 + 14.0;
+    let w = (80.0 + group_w * groups.len() as f64 + 30.0).max(720.0) as u32;
     let h = 480u32;
-    let bottom = h as f64 - bottom_margin;
-    let right = w as f64 - 20.0;
-    let mut c = Canvas::new(w, h, [255; 3]);
-    let y_of = percent_axes(&mut c, left, right, top, bottom, title, y_label);
-    // Legend: one entry per line, under the title.
-    for (k, (name, color)) in legend.iter().enumerate() {
-        let y = 34 + 14 * k as i64;
-        c.fill_rect(left as i64 + 10, y, 12, 10, *color);
-        c.text(left as i64 + 28, y + 2, name, 1, INK);
-    }
-    for (g, (label, values, highlight)) in groups.iter().enumerate() {
-        let gx = left + 8.0 + g as f64 * group_w;
-        for (k, (v, (_, color))) in values.iter().zip(legend).enumerate() {
-            if let Some(v) = v {
-                let x = gx + k as f64 * bar;
-                let y = y_of(*v);
-                c.fill_rect(
-                    x as i64,
-                    y as i64,
-                    bar as i64 - 2,
-                    (bottom - y).ceil() as i64,
-                    *color,
-                );
+    let entries: Vec<LegendEntry> = legend
+        .iter()
+        .map(|(name, color)| LegendEntry {
+            name: name.clone(),
+            color: *color,
+            key: Key::Bar,
+        })
+        .collect();
+    let mut img = blank(w, h);
+    let mut labels: Vec<(i32, i32, String, bool)> = Vec::new();
+    {
+        let root = PictureBackend::new(&mut img).into_drawing_area();
+        let (head, body) = root.split_vertically(head_height(entries.len()));
+        draw_head(&head, title, 90, &entries)?;
+        let n = groups.len().max(1) as f64;
+        let centres: Vec<f64> = (0..groups.len()).map(|g| g as f64).collect();
+        let mut chart = ChartBuilder::on(&body)
+            .margin_right(20)
+            .x_label_area_size(LABELS)
+            .y_label_area_size(80)
+            .build_cartesian_2d(
+                TickedAxis {
+                    lo: -0.5,
+                    hi: n - 0.5,
+                    ticks: centres,
+                },
+                0f64..100f64,
+            )
+            .map_err(err)?;
+        // The group labels are drawn turned below; plotters only places the ticks.
+        percent_mesh(&mut chart, x_desc, y_desc, &|_| String::new())?;
+        let mut bars = Vec::new();
+        for (g, (label, values, highlight)) in groups.iter().enumerate() {
+            for (k, (v, (_, color))) in values.iter().zip(legend).enumerate() {
+                if let Some(v) = v.filter(|v| v.is_finite()) {
+                    let x0 = g as f64 - 0.5 + (7.0 + k as f64 * BAR) / group_w;
+                    let x1 = x0 + (BAR - 2.0) / group_w;
+                    bars.push(Rectangle::new(
+                        [(x0, 0.0), (x1, v.clamp(0.0, 100.0))],
+                        rgb(*color).filled(),
+                    ));
+                }
             }
+            let (x, y) = chart.backend_coord(&(g as f64, 0.0));
+            labels.push((x, y, label.clone(), *highlight));
         }
-        let label = fit_text(label, 1, bottom_margin as u32 - 16);
-        let cx = gx + (bar * legend.len() as f64) / 2.0 - 3.0;
+        chart.draw_series(bars).map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    let mut c = Canvas::of_image(&mut img);
+    // Below the tick (5 px), up to the axis description's row.
+    let room = LABELS - 30;
+    for (x, y, label, highlight) in labels {
+        let label = fit_text(&label, 1, room);
         c.text_up(
-            cx as i64,
-            bottom as i64 + 8 + text_width(&label, 1) as i64,
+            x as i64 - 3,
+            y as i64 + 10 + text_width(&label, 1) as i64,
             &label,
             1,
-            if *highlight { BLUE } else { INK },
+            if highlight { BLUE } else { INK },
         );
     }
-    c
+    Ok(img)
 }
 
 #[cfg(test)]
@@ -892,17 +949,106 @@ mod tests {
     #[test]
     fn completion_plots_stay_readable_for_any_number_of_designs() {
         // A few designs: one group each, and the mean.
-        let few = completion_plot(&report(6));
+        let few = completion_plot(&report(6)).unwrap();
         assert!(few.width() <= 800, "{}", few.width());
         // Many: eleven bands whatever the count (a bar per design would be 11,000 px).
         for n in [41, 200, 1000] {
-            let c = completion_plot(&report(n));
+            let c = completion_plot(&report(n)).unwrap();
             assert_eq!(
                 c.width(),
-                completion_plot(&report(41)).width(),
+                completion_plot(&report(41)).unwrap().width(),
                 "{n} designs"
             );
             assert!(c.width() <= 800);
         }
+    }
+
+    fn recognizability(ns: &[usize], top1: &[f64]) -> RecognizabilityReport {
+        RecognizabilityReport {
+            format: "t".into(),
+            ns: ns.to_vec(),
+            seed: 0,
+            model: "judge-model".into(),
+            endpoint: String::new(),
+            cache_dir: None,
+            temperature: 0.0,
+            repairs: 0,
+            designs: 10,
+            not_designed: vec![],
+            metrics: ns
+                .iter()
+                .zip(top1)
+                .map(|(&n, &t)| crate::metrics::NMetrics {
+                    n,
+                    designs: 10,
+                    top1: (t / 10.0) as usize,
+                    top1_pct: t,
+                    average_rank: 1.0,
+                    relative_rank: 0.0,
+                    unparseable: 0,
+                    chance_top1_pct: 100.0 / n as f64,
+                    chance_average_rank: 1.0,
+                })
+                .collect(),
+            by_category: vec![],
+            errors: 0,
+            calls: 0,
+            cache_hits: 0,
+            http_requests: None,
+            wall_seconds: 0.0,
+            queries: vec![],
+        }
+    }
+
+    /// Pixels in the box that are not white.
+    fn ink(img: &RgbImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> usize {
+        y.flat_map(|y| x.clone().map(move |x| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(x, y).0 != [255; 3])
+            .count()
+    }
+
+    /// Keeps a plot for a look when BLOX_PLOT_DIR is set.
+    fn keep(img: &RgbImage, name: &str) {
+        if let Some(d) = std::env::var_os("BLOX_PLOT_DIR") {
+            save_png(img, &Path::new(&d).join(name)).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_top1_plot_has_described_axes_ticks_and_a_legend() {
+        let img = top1_plot(&recognizability(&[2, 5, 10, 20], &[90.0, 70.0, 55.0, 40.0])).unwrap();
+        keep(&img, "top1_vs_n.png");
+        assert_eq!(img.dimensions(), (720, 460));
+        let (w, h) = img.dimensions();
+        // Title and legend at the top, the x axis's description at the bottom, the
+        // y axis's (turned) at the left edge, tick labels beside the y axis.
+        assert!(ink(&img, 200..520, 8..26) > 100, "title");
+        assert!(ink(&img, 90..400, 34..62) > 100, "legend");
+        assert!(ink(&img, 250..470, h - 16..h) > 30, "x description");
+        assert!(ink(&img, 0..16, 150..350) > 30, "y description");
+        assert!(ink(&img, 30..78, 80..h - 60) > 60, "y tick labels");
+        // The judge's blue line is drawn.
+        let blue = img.pixels().filter(|p| p.0 == BLUE).count();
+        assert!(blue > 200, "{blue}");
+        // No N, no data: still a picture with its axes, not a panic.
+        let empty = top1_plot(&recognizability(&[], &[])).unwrap();
+        assert_eq!(empty.dimensions(), (w, h));
+    }
+
+    #[test]
+    fn the_completion_plot_has_described_axes_group_labels_and_a_legend() {
+        let img = completion_plot(&report(6)).unwrap();
+        keep(&img, "completion.png");
+        let (w, h) = img.dimensions();
+        assert_eq!((w, h), (720, 480));
+        assert!(ink(&img, 90..500, 34..62) > 100, "legend");
+        assert!(ink(&img, 200..520, h - 16..h) > 30, "x description");
+        assert!(ink(&img, 0..16, 120..300) > 30, "y description");
+        // Turned group labels under the axis.
+        assert!(ink(&img, 80..400, h - 120..h - 30) > 100, "group labels");
+        let many = completion_plot(&report(200)).unwrap();
+        keep(&many, "completion_bands.png");
+        let green = many.pixels().filter(|p| p.0 == GREEN).count();
+        assert!(green > 100, "{green}");
     }
 }
