@@ -1,7 +1,7 @@
 //! The weak-spot map's content: every block's colour from its margin, and the scale
-//! those colours are read on. Drawing the picture (an iso render under the colour
-//! bar) is the job of `blox_render::render_iso_with_color_bar`
-//!; this crate only says what is weak.
+//! those colours are read on. This crate only says what is weak; the picture (an
+//! iso render under the colour bar) is drawn by
+//! `blox_render::render_iso_with_color_bar`.
 //!
 //! Colour scale (load factor lambda, see [`crate::analysis`]): red at 0, orange at
 //! 0.1, yellow at 0.2, green from [`SCALE_TOP`] = 0.3 up (a block on another block

@@ -688,13 +688,10 @@ fn top1_plot(r: &RecognizabilityReport) -> Result<RgbImage, String> {
             )
             .map_err(err)?;
         chart
-            .draw_series(LineSeries::new(
-                judge.iter().copied(),
-                rgb(BLUE).stroke_width(3),
-            ))
-            .map_err(err)?;
-        chart
-            .draw_series(judge.iter().map(|&p| Circle::new(p, 5, rgb(BLUE).filled())))
+            .draw_series(
+                LineSeries::new(judge.iter().copied(), rgb(BLUE).filled().stroke_width(3))
+                    .point_size(5),
+            )
             .map_err(err)?;
         // Each point's value beside it.
         let label = ("sans-serif", TEXT).into_font().color(&rgb(BLUE));
