@@ -52,6 +52,76 @@ pub enum EvalError {
     /// A file could not be read or written.
     #[error("{0}")]
     Io(String),
+    /// The object list (named by `list`: its file, or the built-in one) is refused.
+    #[error("{list}: {source}")]
+    ObjectList {
+        list: String,
+        #[source]
+        source: ObjectListError,
+    },
+    /// `--shard` that is not `K/N` with `0 <= K < N`.
+    #[error(
+        "--shard {0:?} is not K/N with 0 <= K < N (shards are numbered from 0, e.g. 0/4 .. 3/4)"
+    )]
+    BadShard(String),
+    /// An entry of `--n` that is not a whole number.
+    #[error("--n: {0:?} is not a whole number (e.g. --n 5,10,15,20)")]
+    NotALabelCount(String),
+    /// An entry of `--n` below 2.
+    #[error("--n: {0} labels leave nothing to choose from (at least 2)")]
+    TooFewLabels(usize),
+    /// `--n` with no number in it.
+    #[error("--n needs at least one number of labels, e.g. --n 5,10,15,20")]
+    NoLabelCounts,
+}
+
+/// Why a list of objects cannot be used: entries are named by their index (from 0).
+#[derive(Debug, thiserror::Error)]
+pub enum ObjectListError {
+    #[error("the object list is empty")]
+    Empty,
+    /// Two entries with the same name (after normalising case and punctuation).
+    #[error(
+        "entries {first} and {second} name the same object ({first_name:?} and {second_name:?})"
+    )]
+    SameName {
+        first: usize,
+        second: usize,
+        first_name: String,
+        second_name: String,
+    },
+    /// Two names that make the same folder name.
+    #[error(
+        "entries {first} and {second} ({first_name:?}, {second_name:?}) would share the folder {folder:?}"
+    )]
+    SameFolder {
+        first: usize,
+        second: usize,
+        first_name: String,
+        second_name: String,
+        folder: String,
+    },
+    /// An alias that is the name of another entry.
+    #[error("entry {entry} ({name:?}) has the alias {alias:?}, which is the name of entry {other}")]
+    AliasIsName {
+        entry: usize,
+        name: String,
+        alias: String,
+        other: usize,
+    },
+}
+
+/// Why a judge's ranking answer cannot be read; the text goes back to the judge.
+#[derive(Debug, thiserror::Error)]
+pub enum RankingError {
+    #[error("the answer is empty")]
+    Empty,
+    /// No JSON list in the answer (the reader's problem says what it found).
+    #[error("{}", .0.message)]
+    NoList(blox_core::Problem),
+    /// A list none of whose items is a shown label; holds how many labels there are.
+    #[error("the JSON list names none of the {0} labels")]
+    NoLabel(usize),
 }
 
 /// Writes a file whole: a temporary name in the same folder, then a rename, so a

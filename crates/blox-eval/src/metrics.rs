@@ -7,6 +7,7 @@
 //! Pure functions on plain numbers, so they are checked against hand-made answers
 //! (a perfect judge, a reversed judge, ties) without any model.
 
+use crate::EvalError;
 use crate::ranking::is_top1;
 use serde::{Deserialize, Serialize};
 
@@ -53,23 +54,21 @@ pub fn summarize(n: usize, ranks: &[f64], unparseable: usize) -> NMetrics {
 }
 
 /// Parses `--n 5,10,15,20`: distinct values of at least 2, kept in ascending order.
-pub fn parse_ns(s: &str) -> Result<Vec<usize>, String> {
+pub fn parse_ns(s: &str) -> Result<Vec<usize>, EvalError> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let n: usize = part
             .parse()
-            .map_err(|_| format!("--n: {part:?} is not a whole number (e.g. --n 5,10,15,20)"))?;
+            .map_err(|_| EvalError::NotALabelCount(part.to_owned()))?;
         if n < 2 {
-            return Err(format!(
-                "--n: {n} labels leave nothing to choose from (at least 2)"
-            ));
+            return Err(EvalError::TooFewLabels(n));
         }
         if !out.contains(&n) {
             out.push(n);
         }
     }
     if out.is_empty() {
-        return Err("--n needs at least one number of labels, e.g. --n 5,10,15,20".into());
+        return Err(EvalError::NoLabelCounts);
     }
     out.sort_unstable();
     Ok(out)

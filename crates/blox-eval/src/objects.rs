@@ -6,7 +6,7 @@
 //! leading article), and so must their slugs, because both identify an object: the
 //! judge's answers are matched by normalised name, the run folders by slug.
 
-use crate::EvalError;
+use crate::{EvalError, ObjectListError};
 use blox_offline::library::normalise;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -93,30 +93,36 @@ impl ObjectList {
             }
             objects.push(o);
         }
-        ObjectList::new(objects).map_err(bad)
+        ObjectList::new(objects).map_err(|e| EvalError::ObjectList {
+            list: source.to_owned(),
+            source: e,
+        })
     }
 
     /// A list from objects; names and slugs must be unique.
-    pub fn new(objects: Vec<Object>) -> Result<ObjectList, String> {
+    pub fn new(objects: Vec<Object>) -> Result<ObjectList, ObjectListError> {
         if objects.is_empty() {
-            return Err("the object list is empty".into());
+            return Err(ObjectListError::Empty);
         }
         let mut names: HashMap<String, usize> = HashMap::new();
         let mut slugs = HashMap::new();
         for (i, o) in objects.iter().enumerate() {
             if let Some(j) = names.insert(normalise(&o.name), i) {
-                return Err(format!(
-                    "entries {j} and {i} name the same object ({:?} and {:?})",
-                    objects[j].name, o.name
-                ));
+                return Err(ObjectListError::SameName {
+                    first: j,
+                    second: i,
+                    first_name: objects[j].name.clone(),
+                    second_name: o.name.clone(),
+                });
             }
             if let Some(j) = slugs.insert(o.slug(), i) {
-                return Err(format!(
-                    "entries {j} and {i} ({:?}, {:?}) would share the folder {:?}",
-                    objects[j].name,
-                    o.name,
-                    o.slug()
-                ));
+                return Err(ObjectListError::SameFolder {
+                    first: j,
+                    second: i,
+                    first_name: objects[j].name.clone(),
+                    second_name: o.name.clone(),
+                    folder: o.slug(),
+                });
             }
         }
         // An alias that is another object's name would make the judge's answers
@@ -126,10 +132,12 @@ impl ObjectList {
                 if let Some(&j) = names.get(&normalise(a))
                     && j != i
                 {
-                    return Err(format!(
-                        "entry {i} ({:?}) has the alias {a:?}, which is the name of entry {j}",
-                        o.name
-                    ));
+                    return Err(ObjectListError::AliasIsName {
+                        entry: i,
+                        name: o.name.clone(),
+                        alias: a.clone(),
+                        other: j,
+                    });
                 }
             }
         }
@@ -186,12 +194,8 @@ pub struct Shard {
 
 impl Shard {
     /// Parses `K/N` with `0 <= K < N`.
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let err = || {
-            format!(
-                "--shard {s:?} is not K/N with 0 <= K < N (shards are numbered from 0, e.g. 0/4 .. 3/4)"
-            )
-        };
+    pub fn parse(s: &str) -> Result<Shard, EvalError> {
+        let err = || EvalError::BadShard(s.to_owned());
         let (k, n) = s.trim().split_once('/').ok_or_else(err)?;
         let index: usize = k.trim().parse().map_err(|_| err())?;
         let count: usize = n.trim().parse().map_err(|_| err())?;

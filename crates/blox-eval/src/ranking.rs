@@ -18,6 +18,7 @@
 //! - **no usable list** (no JSON, or a list naming none of the labels): an error for
 //!   the caller, which asks once more and then counts the design as rank N (worst).
 
+use crate::RankingError;
 use blox_design::parse::extract_last_json_where;
 use blox_offline::library::normalise;
 use serde::{Deserialize, Serialize};
@@ -76,13 +77,13 @@ pub fn parse_ranking(
     text: &str,
     labels: &[String],
     aliases: &[Vec<String>],
-) -> Result<Ranking, String> {
+) -> Result<Ranking, RankingError> {
     let wanted = |v: &Value| v.is_array() || list_in_object(v).is_some();
     let v = extract_last_json_where(text, wanted).map_err(|p| {
         if text.trim().is_empty() {
-            "the answer is empty".to_owned()
+            RankingError::Empty
         } else {
-            p.message
+            RankingError::NoList(p)
         }
     })?;
     let list = match &v {
@@ -139,10 +140,7 @@ pub fn parse_ranking(
         }
     }
     if r.groups.is_empty() {
-        return Err(format!(
-            "the JSON list names none of the {} labels",
-            labels.len()
-        ));
+        return Err(RankingError::NoLabel(labels.len()));
     }
     r.missing = (0..labels.len()).filter(|&i| !seen[i]).collect();
     Ok(r)

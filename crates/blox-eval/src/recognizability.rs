@@ -239,7 +239,9 @@ pub async fn judge_query(
                 out.ranked(&r, if attempt == 0 { "ok" } else { "repaired" });
                 return out;
             }
-            Err(problem) => {
+            Err(e) => {
+                // The judge is told in plain words; the record keeps the same words.
+                let problem = e.to_string();
                 out.problems.push(problem.clone());
                 messages.push(Message::assistant(answer.text));
                 messages.push(Message::user(repair_prompt(&problem, out.query.n)));

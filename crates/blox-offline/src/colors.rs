@@ -16,6 +16,7 @@
 //! A block takes the first region that holds the centre of its front face; a
 //! region without `z` and `x` holds everything, so the last one is the default.
 
+use crate::OfflineError;
 use serde::{Deserialize, Serialize};
 
 /// One coloured part of an object.
@@ -41,12 +42,10 @@ impl ColorRegion {
 }
 
 /// `#RRGGBB` (or `RRGGBB`) as RGBA in 0-1.
-pub fn parse_hex(s: &str) -> Result<[f64; 4], String> {
+pub fn parse_hex(s: &str) -> Result<[f64; 4], OfflineError> {
     let h = s.trim().trim_start_matches('#');
     if h.len() != 6 || !h.chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(format!(
-            "colour {s:?} is not a hex colour (allowed: \"#RRGGBB\", e.g. \"#1c1c1c\")"
-        ));
+        return Err(OfflineError::BadColour(s.to_owned()));
     }
     let byte = |i: usize| u8::from_str_radix(&h[i..i + 2], 16).expect("checked hex") as f64 / 255.0;
     Ok([byte(0), byte(2), byte(4), 1.0])

@@ -6,6 +6,7 @@
 //! Candidate k uses the k-th silhouette of the query (its alternatives, in the order
 //! of `picks.json`), with a different seed once the alternatives run out.
 
+use crate::OfflineError;
 use crate::design::Look;
 use crate::fit::{Fit, FitOptions, ScaleResult, fit};
 use crate::font::text_silhouette;
@@ -116,8 +117,11 @@ pub fn design_silhouette(
     name: &str,
     look: Look,
     opts: &FitOptions,
-) -> Result<OfflineDesign, String> {
-    let f = fit(sil, set, opts).map_err(|e| format!("{}: {e}", sil.label))?;
+) -> Result<OfflineDesign, OfflineError> {
+    let f = fit(sil, set, opts).map_err(|source| OfflineError::Fit {
+        label: sil.label.clone(),
+        source,
+    })?;
     let design = crate::design::design_of(&f, sil, set, name, look);
     Ok(OfflineDesign {
         design,
@@ -135,7 +139,7 @@ pub fn design_text(
     set: &BlockSet,
     name: &str,
     opts: &FitOptions,
-) -> Result<OfflineDesign, String> {
+) -> Result<OfflineDesign, OfflineError> {
     let chars: Vec<char> = text.trim().chars().collect();
     let mut best: Option<OfflineDesign> = None;
     for n in (1..=chars.len()).rev() {
@@ -169,7 +173,7 @@ pub fn design_text(
             break;
         }
     }
-    best.ok_or_else(|| format!("{text:?} has no characters to build"))
+    best.ok_or(OfflineError::NoText)
 }
 
 /// Candidate `k`'s design for a resolved query.
@@ -179,7 +183,7 @@ pub fn design_candidate(
     name: &str,
     k: usize,
     opts: &FitOptions,
-) -> Result<OfflineDesign, String> {
+) -> Result<OfflineDesign, OfflineError> {
     match &resolved.target {
         Target::Text(t) => {
             let o = FitOptions {
@@ -275,7 +279,7 @@ impl Designer for OfflineDesigner {
                     cfg.image_size,
                 );
                 let sil = silhouette_png(&d.silhouette);
-                Ok::<_, String>((d, checked, overlay, sil))
+                Ok::<_, OfflineError>((d, checked, overlay, sil))
             })
             .await;
             let mut stage = StageRecord::new("fit", 0.0);
@@ -299,8 +303,9 @@ impl Designer for OfflineDesigner {
                     draft.checked = Some(checked);
                 }
                 Err(e) => {
-                    stage.error = Some(e.clone());
-                    draft.failure = Some(e);
+                    // The run's records hold plain text: the error is written as it reads.
+                    stage.error = Some(e.to_string());
+                    draft.failure = Some(e.to_string());
                 }
             }
             draft.stages.push(stage);

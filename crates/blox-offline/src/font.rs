@@ -6,6 +6,7 @@
 //! the ones they cannot (the free arm of a C or an F) are approximated as well as
 //! stability allows. Words are glyphs side by side with a one-cell gap.
 
+use crate::OfflineError;
 use crate::icon::Attribution;
 use crate::raster::Silhouette;
 
@@ -65,15 +66,16 @@ pub fn has_char(c: char) -> bool {
 }
 
 /// The cells of `text` (upper-cased) as rows of booleans, top row first.
-pub fn cells(text: &str) -> Result<Vec<Vec<bool>>, String> {
+pub fn cells(text: &str) -> Result<Vec<Vec<bool>>, OfflineError> {
     let text = text.trim();
     if text.is_empty() {
-        return Err("there is no text to build".into());
+        return Err(OfflineError::NoText);
     }
     if text.chars().count() > MAX_TEXT_CHARS {
-        return Err(format!(
-            "{text:?} is longer than the block font lays out ({MAX_TEXT_CHARS} characters)"
-        ));
+        return Err(OfflineError::TextTooLong {
+            text: text.to_owned(),
+            max: MAX_TEXT_CHARS,
+        });
     }
     let mut rows: Vec<Vec<bool>> = vec![Vec::new(); 5];
     for (i, c) in text.chars().enumerate() {
@@ -88,8 +90,7 @@ pub fn cells(text: &str) -> Result<Vec<Vec<bool>>, String> {
             }
             continue;
         }
-        let g = glyph(c.to_ascii_uppercase())
-            .ok_or_else(|| format!("the block font has letters A-Z and digits 0-9, not {c:?}"))?;
+        let g = glyph(c.to_ascii_uppercase()).ok_or(OfflineError::NotInFont(c))?;
         for (r, line) in rows.iter_mut().zip(g.iter()) {
             r.extend(line.chars().map(|ch| ch == 'X'));
         }
@@ -98,7 +99,7 @@ pub fn cells(text: &str) -> Result<Vec<Vec<bool>>, String> {
 }
 
 /// `text` in the block font as a silhouette at its fixed scale (25 mm cells).
-pub fn text_silhouette(text: &str, label: &str) -> Result<Silhouette, String> {
+pub fn text_silhouette(text: &str, label: &str) -> Result<Silhouette, OfflineError> {
     let rows = cells(text)?;
     let cw = rows[0].len();
     let (w, h) = (cw * PX_PER_CELL, 5 * PX_PER_CELL);
@@ -126,7 +127,7 @@ pub fn text_silhouette(text: &str, label: &str) -> Result<Silhouette, String> {
     };
     // Leading/trailing blank columns (a space) are cut away; the height stays 5 cells
     // only if the bottom row is used, which every glyph does.
-    crate::raster::crop(s).ok_or_else(|| format!("{text:?} has no visible characters"))
+    crate::raster::crop(s).ok_or_else(|| OfflineError::NoVisibleCharacters(text.to_owned()))
 }
 
 #[cfg(test)]
@@ -160,7 +161,12 @@ mod tests {
     fn words_are_spaced_and_bad_characters_named() {
         let s = text_silhouette("HI", "HI").unwrap();
         assert_eq!(s.width, (4 + 1 + 3) * 10);
-        assert!(text_silhouette("a?", "x").unwrap_err().contains("'?'"));
+        assert!(
+            text_silhouette("a?", "x")
+                .unwrap_err()
+                .to_string()
+                .contains("'?'")
+        );
         assert!(text_silhouette("ABCDEFGHIJKLMN", "x").is_err());
     }
 }

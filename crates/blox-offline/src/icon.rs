@@ -6,6 +6,7 @@
 //! "aliases": {NAME: {"parent", ...}}}`. Bodies are SVG fragments (`<path d=.../>`,
 //! sometimes groups, gradients) drawn in the viewBox `left top width height`.
 
+use crate::OfflineError;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -101,23 +102,29 @@ fn text(v: Option<&Value>) -> Option<String> {
 
 impl IconSet {
     /// Reads one Iconify JSON set; `origin` names it in errors.
-    pub fn from_json_str(json: &str, origin: &str) -> Result<IconSet, String> {
-        let v: Value =
-            serde_json::from_str(json).map_err(|e| format!("{origin}: not JSON ({e})"))?;
+    pub fn from_json_str(json: &str, origin: &str) -> Result<IconSet, OfflineError> {
+        let v: Value = serde_json::from_str(json).map_err(|source| OfflineError::NotJson {
+            origin: origin.to_owned(),
+            source,
+        })?;
         IconSet::from_value(&v, origin)
     }
 
-    pub fn from_value(v: &Value, origin: &str) -> Result<IconSet, String> {
+    pub fn from_value(v: &Value, origin: &str) -> Result<IconSet, OfflineError> {
+        let not_a_set = |what| OfflineError::NotIconSet {
+            origin: origin.to_owned(),
+            what,
+        };
         let obj = v
             .as_object()
-            .ok_or_else(|| format!("{origin}: an Iconify set is a JSON object"))?;
+            .ok_or_else(|| not_a_set("an Iconify set is a JSON object"))?;
         let prefix = text(obj.get("prefix"))
             .filter(|p| !p.trim().is_empty())
-            .ok_or_else(|| format!("{origin}: no \"prefix\" (not an Iconify JSON set?)"))?;
+            .ok_or_else(|| not_a_set("no \"prefix\" (not an Iconify JSON set?)"))?;
         let icons_v = obj
             .get("icons")
             .and_then(Value::as_object)
-            .ok_or_else(|| format!("{origin}: no \"icons\" object (not an Iconify JSON set?)"))?;
+            .ok_or_else(|| not_a_set("no \"icons\" object (not an Iconify JSON set?)"))?;
         let dw = num(obj.get("width")).unwrap_or(16.0);
         let dh = num(obj.get("height")).unwrap_or(16.0);
         let dl = num(obj.get("left")).unwrap_or(0.0);
@@ -142,9 +149,10 @@ impl IconSet {
             );
         }
         if icons.is_empty() {
-            return Err(format!(
-                "{origin}: the set {prefix:?} has no icons with a body"
-            ));
+            return Err(OfflineError::NoIconBodies {
+                origin: origin.to_owned(),
+                prefix,
+            });
         }
         let aliases = obj
             .get("aliases")
@@ -273,11 +281,13 @@ mod tests {
         assert!(
             IconSet::from_json_str(r#"{"prefix": "a"}"#, "x")
                 .unwrap_err()
+                .to_string()
                 .contains("icons")
         );
         assert!(
             IconSet::from_json_str("{", "x")
                 .unwrap_err()
+                .to_string()
                 .contains("not JSON")
         );
     }

@@ -29,6 +29,7 @@ pub mod bench;
 pub mod colors;
 pub mod design;
 pub mod designer;
+pub mod error;
 pub mod fit;
 pub mod font;
 pub mod icon;
@@ -41,6 +42,7 @@ pub use designer::{
     OfflineDesign, OfflineDesigner, OfflineJudge, OfflineRecord, copy_best_pictures,
     design_candidate, design_silhouette, design_text, front_view_iou,
 };
+pub use error::OfflineError;
 pub use fit::{Fit, FitOptions, fit};
 pub use icon::{Attribution, Icon, IconSet};
 pub use library::{Library, LookupError, Resolved, Target};

@@ -11,6 +11,7 @@
 //! 5. an all-capitals or all-digit query (`UCB`, `42`) -> block font;
 //! 6. otherwise an error listing the closest names.
 
+use crate::OfflineError;
 use crate::colors::ColorRegion;
 use crate::icon::{Icon, IconSet};
 use serde::{Deserialize, Serialize};
@@ -274,21 +275,28 @@ impl Library {
     /// The built-in library plus every `*.json` Iconify set in `dir` (imported with
     /// `bloxnet silhouettes import`). A missing folder adds nothing; an unreadable
     /// file is an error naming it.
-    pub fn with_imported(dir: &Path) -> Result<Library, String> {
+    pub fn with_imported(dir: &Path) -> Result<Library, OfflineError> {
         let mut lib = Library::builtin();
         if !dir.is_dir() {
             return Ok(lib);
         }
         let mut files: Vec<_> = std::fs::read_dir(dir)
-            .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+            .map_err(|source| OfflineError::Io {
+                action: "read",
+                path: dir.to_owned(),
+                source,
+            })?
             .filter_map(Result::ok)
             .map(|e| e.path())
             .filter(|p| p.extension().is_some_and(|x| x == "json"))
             .collect();
         files.sort();
         for f in files {
-            let text = std::fs::read_to_string(&f)
-                .map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+            let text = std::fs::read_to_string(&f).map_err(|source| OfflineError::Io {
+                action: "read",
+                path: f.clone(),
+                source,
+            })?;
             lib.add(IconSet::from_json_str(&text, &f.display().to_string())?);
         }
         Ok(lib)
@@ -503,30 +511,31 @@ impl Library {
 }
 
 /// Reads an object's `"colors"` (absent: none); problems name the field.
-pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, String> {
+pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, OfflineError> {
     if v.is_null() {
         return Ok(Vec::new());
     }
-    let regions: Vec<ColorRegion> = serde_json::from_value(v.clone()).map_err(|e| {
-        format!("colors: {e} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})")
-    })?;
+    let regions: Vec<ColorRegion> =
+        serde_json::from_value(v.clone()).map_err(OfflineError::ColorsShape)?;
     let problems = crate::colors::validate(&regions);
     if problems.is_empty() {
         Ok(regions)
     } else {
-        Err(problems.join("; "))
+        Err(OfflineError::BadColors(problems))
     }
 }
 
 /// Reads `[{"name", "category", "aliases"?, "colors"?}, ...]`.
-pub fn parse_objects(json: &str) -> Result<Vec<ObjectEntry>, String> {
-    let v: Value = serde_json::from_str(json).map_err(|e| format!("objects.json: {e}"))?;
-    let list = v.as_array().ok_or("objects.json: expected a list")?;
+pub fn parse_objects(json: &str) -> Result<Vec<ObjectEntry>, OfflineError> {
+    let v: Value = serde_json::from_str(json).map_err(OfflineError::ObjectsJson)?;
+    let list = v
+        .as_array()
+        .ok_or(OfflineError::ObjectsShape("expected a list"))?;
     list.iter()
         .map(|o| {
             let name = o["name"]
                 .as_str()
-                .ok_or("objects.json: an entry has no name")?;
+                .ok_or(OfflineError::ObjectsShape("an entry has no name"))?;
             Ok(ObjectEntry {
                 name: name.to_owned(),
                 category: o["category"].as_str().unwrap_or("other").to_owned(),
@@ -538,8 +547,10 @@ pub fn parse_objects(json: &str) -> Result<Vec<ObjectEntry>, String> {
                             .collect()
                     })
                     .unwrap_or_default(),
-                colors: parse_colors(&o["colors"])
-                    .map_err(|e| format!("objects.json: {name:?}: {e}"))?,
+                colors: parse_colors(&o["colors"]).map_err(|e| OfflineError::Object {
+                    name: name.to_owned(),
+                    source: Box::new(e),
+                })?,
             })
         })
         .collect()

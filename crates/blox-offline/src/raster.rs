@@ -8,6 +8,7 @@
 //! show them). Large holes, and every opening that reaches the border (the space
 //! under a table), stay. Colours are kept per pixel when the icon has them.
 
+use crate::OfflineError;
 use crate::icon::{Attribution, Icon, IconData};
 use resvg::{tiny_skia, usvg};
 
@@ -104,11 +105,10 @@ fn svg_for(d: &IconData, view: [f64; 4], px: (u32, u32)) -> String {
     )
 }
 
-fn render(d: &IconData, view: [f64; 4], px: (u32, u32)) -> Result<Rgba, String> {
+fn render(d: &IconData, view: [f64; 4], px: (u32, u32)) -> Result<Rgba, OfflineError> {
     let svg = svg_for(d, view, px);
-    let tree = usvg::Tree::from_str(&svg, &usvg::Options::default())
-        .map_err(|e| format!("the icon's SVG cannot be read: {e}"))?;
-    let mut pm = tiny_skia::Pixmap::new(px.0, px.1).ok_or("empty raster")?;
+    let tree = usvg::Tree::from_str(&svg, &usvg::Options::default()).map_err(OfflineError::Svg)?;
+    let mut pm = tiny_skia::Pixmap::new(px.0, px.1).ok_or(OfflineError::EmptyRaster)?;
     resvg::render(&tree, tiny_skia::Transform::identity(), &mut pm.as_mut());
     let n = (px.0 * px.1) as usize;
     let mut alpha = Vec::with_capacity(n);
@@ -143,7 +143,7 @@ fn bbox(w: usize, h: usize, on: impl Fn(usize, usize) -> bool) -> Option<[usize;
 }
 
 /// Rasterises `icon` to a cleaned silhouette `long_side` pixels on its longer side.
-pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhouette, String> {
+pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhouette, OfflineError> {
     let d = &icon.data;
     let (vw, vh) = if d.rotate % 2 == 1 {
         (d.height, d.width)
@@ -151,10 +151,7 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
         (d.width, d.height)
     };
     if !(vw > 0.0 && vh > 0.0) {
-        return Err(format!(
-            "{}: the icon has an empty viewBox",
-            icon.attribution.source
-        ));
+        return Err(OfflineError::EmptyViewBox(icon.attribution.source.clone()));
     }
     let view = [
         d.left + (d.width - vw) / 2.0,
@@ -170,10 +167,7 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
     let first = render(d, view, (pw, ph))?;
     let Some([x0, y0, x1, y1]) = bbox(first.w, first.h, |x, y| first.alpha[y * first.w + x] >= 0.5)
     else {
-        return Err(format!(
-            "{}: the icon draws nothing",
-            icon.attribution.source
-        ));
+        return Err(OfflineError::DrawsNothing(icon.attribution.source.clone()));
     };
     // Second pass: just the covered part, at the requested resolution (one pixel of
     // slack on each side, since the probe's pixels are coarse).
@@ -210,12 +204,7 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
         attribution: icon.attribution.clone(),
         label: label.to_owned(),
     })
-    .ok_or_else(|| {
-        format!(
-            "{}: nothing is left of the icon after cleaning",
-            icon.attribution.source
-        )
-    })
+    .ok_or_else(|| OfflineError::NothingLeft(icon.attribution.source.clone()))
 }
 
 /// Colours of the mask's pixels: the icon's own where it is opaque, else the nearest

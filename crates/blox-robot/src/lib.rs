@@ -35,6 +35,7 @@
 pub mod assign;
 pub mod check;
 pub mod collision;
+pub mod error;
 pub mod footprint;
 pub mod kinematics;
 pub mod math;
@@ -47,6 +48,7 @@ pub mod urscript;
 pub mod workcell;
 
 pub use check::{CheckError, CheckReport, check_plan};
+pub use error::{BracketError, ScriptError};
 pub use kinematics::{IkError, JointLimits, Joints, Ur};
 pub use plan::{Op, Plan, Step, StepKind};
 pub use planner::{PlanError, PlanOptions, plan_assembly};

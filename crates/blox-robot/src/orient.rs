@@ -12,6 +12,7 @@
 //! is too small for the cup or the block too long for the bracket; the search
 //! below is general and chains steps where one is not enough.
 
+use crate::error::BracketError;
 use crate::scene::{axis_index, axis_of_index};
 use blox_core::{Axis, Shape};
 use glam::{DMat3, DVec3};
@@ -106,24 +107,23 @@ pub fn step_feasible(
     r: Axis,
     w: Axis,
     lim: &BracketLimits,
-) -> Result<(), String> {
+) -> Result<(), BracketError> {
     if shape == Shape::Cylinder && r == Axis::Z {
-        return Err("a cylinder cannot turn about its own axis in the bracket".into());
+        return Err(BracketError::CylinderAboutAxis);
     }
     if !face_ok(shape, ext, u, lim.min_face) {
-        return Err(format!("its {}-face is too small for the cup", u.as_str()));
+        return Err(BracketError::FaceTooSmall(u));
     }
     if !face_ok(shape, ext, w, lim.min_face) {
-        return Err(format!("its {}-face is too small for the cup", w.as_str()));
+        return Err(BracketError::FaceTooSmall(w));
     }
     // It rests on face A along w: its centre must lie over the face.
     if ext[axis_index(w)] / 2.0 > lim.face_length - lim.support_margin {
-        return Err(format!(
-            "it is {:.0} mm long along {}, too long for the {:.0} mm bracket faces",
-            ext[axis_index(w)] * 1e3,
-            w.as_str(),
-            lim.face_length * 1e3
-        ));
+        return Err(BracketError::TooLong {
+            length_mm: ext[axis_index(w)] * 1e3,
+            axis: w,
+            face_mm: lim.face_length * 1e3,
+        });
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! functions the script defines. The loopback controller runs it on everything it
 //! receives, as a real controller would refuse a malformed program.
 
+use crate::error::ScriptError;
 use std::collections::BTreeMap;
 
 /// The URScript built-ins a bloxnet program may call.
@@ -89,7 +90,7 @@ pub fn strip_comment(line: &str) -> &str {
 }
 
 /// Checks `text`; the error names the line.
-pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
+pub fn validate_script(text: &str) -> Result<ScriptSummary, ScriptError> {
     let mut sum = ScriptSummary::default();
     let mut stack: Vec<(String, usize)> = Vec::new();
     let mut closed = false;
@@ -102,12 +103,13 @@ pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
         }
         sum.lines += 1;
         if closed {
-            return Err(format!(
-                "line {n}: {line:?} after the program's final `end`"
-            ));
+            return Err(ScriptError::AfterEnd {
+                line: n,
+                text: line.to_owned(),
+            });
         }
         if !line.matches('"').count().is_multiple_of(2) {
-            return Err(format!("line {n}: unterminated string"));
+            return Err(ScriptError::UnterminatedString { line: n });
         }
         // Brackets, outside strings.
         let mut depth = [0i32; 2];
@@ -122,27 +124,29 @@ pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
                 _ => {}
             }
             if depth[0] < 0 || depth[1] < 0 {
-                return Err(format!(
-                    "line {n}: a closing bracket without an opening one"
-                ));
+                return Err(ScriptError::StrayClosingBracket { line: n });
             }
         }
         if depth != [0, 0] {
-            return Err(format!("line {n}: unbalanced brackets"));
+            return Err(ScriptError::UnbalancedBrackets { line: n });
         }
         let word = line
             .split(|c: char| !c.is_alphanumeric() && c != '_')
             .next()
             .unwrap_or("");
         if stack.is_empty() && word != "def" {
-            return Err(format!(
-                "line {n}: expected `def name():` to start the program, got {line:?}"
-            ));
+            return Err(ScriptError::NoProgramStart {
+                line: n,
+                text: line.to_owned(),
+            });
         }
         match word {
             "def" | "while" | "if" | "for" | "thread" => {
                 if !line.ends_with(':') {
-                    return Err(format!("line {n}: `{word}` must end with a colon"));
+                    return Err(ScriptError::NoColon {
+                        line: n,
+                        word: word.to_owned(),
+                    });
                 }
                 if word == "def" || word == "thread" {
                     let name: String = line[word.len()..]
@@ -151,7 +155,10 @@ pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
                         .take_while(|c| c.is_alphanumeric() || *c == '_')
                         .collect();
                     if name.is_empty() || !line.contains("():") && !line.contains('(') {
-                        return Err(format!("line {n}: malformed {word}"));
+                        return Err(ScriptError::Malformed {
+                            line: n,
+                            word: word.to_owned(),
+                        });
                     }
                     if stack.is_empty() {
                         sum.program = name.clone();
@@ -162,15 +169,21 @@ pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
             }
             "elif" | "else" => {
                 if !line.ends_with(':') {
-                    return Err(format!("line {n}: `{word}` must end with a colon"));
+                    return Err(ScriptError::NoColon {
+                        line: n,
+                        word: word.to_owned(),
+                    });
                 }
                 if stack.last().map(|s| s.0.as_str()) != Some("if") {
-                    return Err(format!("line {n}: `{word}` outside an `if`"));
+                    return Err(ScriptError::OutsideIf {
+                        line: n,
+                        word: word.to_owned(),
+                    });
                 }
             }
             "end" => {
                 if line != "end" {
-                    return Err(format!("line {n}: `end` must stand alone"));
+                    return Err(ScriptError::EndNotAlone { line: n });
                 }
                 stack.pop();
                 if stack.is_empty() {
@@ -217,14 +230,17 @@ pub fn validate_script(text: &str) -> Result<ScriptSummary, String> {
         }
     }
     if let Some((w, n)) = stack.last() {
-        return Err(format!("the `{w}` of line {n} is never closed with `end`"));
+        return Err(ScriptError::NeverClosed {
+            line: *n,
+            word: w.clone(),
+        });
     }
     if !closed {
-        return Err("the script has no program".into());
+        return Err(ScriptError::NoProgram);
     }
     for (f, n) in calls {
         if !KNOWN_FUNCTIONS.contains(&f.as_str()) && !sum.defined.contains(&f) {
-            return Err(format!("line {n}: unknown function {f:?}"));
+            return Err(ScriptError::UnknownFunction { line: n, name: f });
         }
         *sum.calls.entry(f).or_insert(0) += 1;
     }
@@ -247,15 +263,25 @@ mod tests {
 
     #[test]
     fn names_what_is_wrong() {
-        let e = validate_script("def p():\n  movej([0,0,0,0,0,0]\nend\n").unwrap_err();
+        let e = validate_script("def p():\n  movej([0,0,0,0,0,0]\nend\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2") && e.contains("brackets"), "{e}");
-        let e = validate_script("def p():\n  while True:\n    sleep(1)\nend\n").unwrap_err();
+        let e = validate_script("def p():\n  while True:\n    sleep(1)\nend\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("never closed"), "{e}");
-        let e = validate_script("def p():\n  explode(1)\nend\n").unwrap_err();
+        let e = validate_script("def p():\n  explode(1)\nend\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown function \"explode\""), "{e}");
-        let e = validate_script("movej([0,0,0,0,0,0])\n").unwrap_err();
+        let e = validate_script("movej([0,0,0,0,0,0])\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("expected `def"), "{e}");
-        let e = validate_script("def p():\n  sleep(1)\nend\nsleep(2)\n").unwrap_err();
+        let e = validate_script("def p():\n  sleep(1)\nend\nsleep(2)\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("after the program"), "{e}");
     }
 }

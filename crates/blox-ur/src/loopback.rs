@@ -392,7 +392,7 @@ impl Sim {
         }
         match validate_script(text) {
             Err(e) => {
-                self.rejected.push(e.clone());
+                self.rejected.push(e.to_string());
                 self.message(
                     &format!("syntax error in the received script: {e}"),
                     rtde::LEVEL_ERROR,

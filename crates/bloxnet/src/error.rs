@@ -33,6 +33,10 @@ impl CliError {
             CliError::Usage(m) | CliError::Run(m) => json!({"error": m}),
         }
     }
+    /// A library's error about the user's input or options, shown as it reads.
+    pub fn usage(e: impl fmt::Display) -> CliError {
+        CliError::Usage(e.to_string())
+    }
     /// Output file could not be written: the user's path, so a usage error.
     pub fn write(path: &std::path::Path, e: impl fmt::Display) -> CliError {
         CliError::Usage(format!("cannot write {}: {e}", path.display()))

@@ -149,7 +149,7 @@ pub fn run(args: &BatchArgs) -> Result<i32, CliError> {
         .as_deref()
         .map(Shard::parse)
         .transpose()
-        .map_err(CliError::Usage)?;
+        .map_err(CliError::usage)?;
     let blockset = load::blockset(args.blockset.as_deref())?;
     let source = if args.offline || !args.vlm.is_configured() {
         DesignSource::Offline {

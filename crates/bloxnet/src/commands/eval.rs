@@ -110,7 +110,7 @@ fn refresh_report(dir: &Path, list: &ObjectList, quiet: bool) -> Result<(), CliE
 
 fn recognizability(a: &RecognizabilityArgs) -> Result<i32, CliError> {
     let list = read_list(&a.dir).map_err(usage)?;
-    let ns = parse_ns(&a.n).map_err(CliError::Usage)?;
+    let ns = parse_ns(&a.n).map_err(CliError::usage)?;
     if !a.vlm.is_configured() {
         return Err(CliError::Usage(
             "recognizability needs a VLM as the judge: set OPENAI_API_KEY (api.openai.com), \

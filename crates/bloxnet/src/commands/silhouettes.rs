@@ -81,7 +81,7 @@ pub fn default_dir() -> PathBuf {
 /// The built-in library plus the imported sets of `dir` (or the default folder).
 pub fn library(dir: Option<&Path>) -> Result<Library, CliError> {
     let d = dir.map(Path::to_path_buf).unwrap_or_else(default_dir);
-    Library::with_imported(&d).map_err(CliError::Usage)
+    Library::with_imported(&d).map_err(CliError::usage)
 }
 
 fn source_of(lib: &Library, name: &str) -> String {
@@ -111,7 +111,7 @@ pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
             let text = std::fs::read_to_string(file)
                 .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", file.display())))?;
             let set = IconSet::from_json_str(&text, &file.display().to_string())
-                .map_err(CliError::Usage)?;
+                .map_err(CliError::usage)?;
             // Refuse a set whose drawings cannot be read, before it is stored.
             let first = set.icons.keys().next().cloned().unwrap_or_default();
             if let Some(i) = set.get(&first) {
@@ -226,10 +226,10 @@ pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
             let r = lib.resolve(name).map_err(|e| CliError::Usage(e.message))?;
             let sil = match &r.target {
                 Target::Text(t) => {
-                    blox_offline::font::text_silhouette(t, name).map_err(CliError::Usage)?
+                    blox_offline::font::text_silhouette(t, name).map_err(CliError::usage)?
                 }
                 Target::Icons(i) => {
-                    silhouette_of(&i[0], name, DEFAULT_LONG_SIDE_PX).map_err(CliError::Usage)?
+                    silhouette_of(&i[0], name, DEFAULT_LONG_SIDE_PX).map_err(CliError::usage)?
                 }
             };
             std::fs::write(out, images::silhouette_png(&sil))
