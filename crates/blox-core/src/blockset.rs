@@ -136,8 +136,8 @@ fn read_type(name: &str, v: &Value, problems: &mut Vec<Problem>) -> Option<Block
                 );
                 None
             }
-            Err(msg) => {
-                problems.push(f.problem("number_available", msg));
+            Err(e) => {
+                problems.push(f.problem("number_available", e.to_string()));
                 None
             }
         },

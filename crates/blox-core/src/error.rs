@@ -157,6 +157,21 @@ impl fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
+/// Why a JSON value is not a number an input accepts; becomes a [`Problem`]'s message
+/// once the field is known.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NumberError {
+    /// A number JSON can hold but `f64` cannot (too large).
+    #[error("{0} is not a finite number")]
+    NotFinite(serde_json::Number),
+    /// A string, even one holding digits: refused so a typo does not pass silently.
+    #[error("expected a number, got the string {0:?}")]
+    String(String),
+    /// Any other JSON type, by name (`an object`, `null`, ...).
+    #[error("expected a number, got {0}")]
+    Other(&'static str),
+}
+
 /// Turns a `serde_json` syntax error into a problem with line and column.
 pub fn json_syntax_problem(e: &serde_json::Error) -> Problem {
     // serde_json's message already ends in "at line L column C"; strip it and say it our way.

@@ -3,7 +3,7 @@
 //! serde's derive stops at the first error and names neither the block nor what is
 //! allowed; these readers keep going and collect every problem.
 
-use crate::error::{InputError, Problem, json_syntax_problem};
+use crate::error::{InputError, NumberError, Problem, json_syntax_problem};
 use serde_json::{Map, Value};
 use std::path::Path;
 
@@ -102,8 +102,8 @@ impl<'a> Fields<'a> {
             None => None,
             Some(v) => match number_of(v) {
                 Ok(x) => Some(x),
-                Err(msg) => {
-                    problems.push(self.problem(key, msg));
+                Err(e) => {
+                    problems.push(self.problem(key, e.to_string()));
                     None
                 }
             },
@@ -148,14 +148,14 @@ impl<'a> Fields<'a> {
 }
 
 /// A number from JSON; strings holding numbers are refused (say so plainly).
-pub fn number_of(v: &Value) -> Result<f64, String> {
+pub fn number_of(v: &Value) -> Result<f64, NumberError> {
     match v {
         Value::Number(n) => match n.as_f64() {
             Some(x) if x.is_finite() => Ok(x),
-            _ => Err(format!("{n} is not a finite number")),
+            _ => Err(NumberError::NotFinite(n.clone())),
         },
-        Value::String(s) => Err(format!("expected a number, got the string {s:?}")),
-        other => Err(format!("expected a number, got {}", type_name(other))),
+        Value::String(s) => Err(NumberError::String(s.clone())),
+        other => Err(NumberError::Other(type_name(other))),
     }
 }
 

@@ -14,6 +14,6 @@ pub mod shape;
 
 pub use blockset::{BlockSet, BlockType};
 pub use design::{Block, Design, Position};
-pub use error::{InputError, Problem};
+pub use error::{InputError, NumberError, Problem};
 pub use inventory::{Assignment, Axis, assign_types, match_inventory};
 pub use shape::{AXIS_PERMUTATIONS, Dimensions, Shape};

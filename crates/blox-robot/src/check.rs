@@ -548,19 +548,12 @@ pub fn check_plan(plan: &Plan) -> Result<CheckReport, CheckError> {
 }
 
 /// Why [`plan_checked`] has no plan.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PlanFailure {
-    NoPlan(crate::planner::PlanError),
-    Check(CheckError),
-}
-
-impl fmt::Display for PlanFailure {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PlanFailure::NoPlan(e) => write!(f, "no plan: {e}"),
-            PlanFailure::Check(e) => write!(f, "the plan fails its checks: {e}"),
-        }
-    }
+    #[error("no plan: {0}")]
+    NoPlan(#[source] crate::planner::PlanError),
+    #[error("the plan fails its checks: {0}")]
+    Check(#[source] CheckError),
 }
 
 /// Plans and checks the plan. When a placement fails the check (the tool too close

@@ -226,7 +226,7 @@ impl Scene {
                 Some(Ok(y)) => y,
                 None => 0.0,
                 Some(Err(e)) => {
-                    problems.push(at("yaw_deg", e));
+                    problems.push(at("yaw_deg", e.to_string()));
                     continue;
                 }
             };

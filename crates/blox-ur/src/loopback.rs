@@ -15,8 +15,8 @@
 use crate::dashboard;
 use crate::rtde::{
     self, DATA_PACKAGE, Deframer, GET_URCONTROL_VERSION, LEVEL_ERROR, LEVEL_WARNING, PAUSE,
-    Package, REGISTERS, REQUEST_PROTOCOL_VERSION, Recipe, RtdeType, SETUP_INPUTS, SETUP_OUTPUTS,
-    START, TEXT_MESSAGE, TextMessage, Value, register_index,
+    Package, PackageError, REGISTERS, REQUEST_PROTOCOL_VERSION, Recipe, RtdeType, SETUP_INPUTS,
+    SETUP_OUTPUTS, START, TEXT_MESSAGE, TextMessage, Value, register_index,
 };
 use blox_robot::kinematics::{Joints, Ur};
 use blox_robot::math::{Pose, rotvec_from_mat};
@@ -962,7 +962,7 @@ impl RtdeSession {
                     lock(sim).client_messages.push(m);
                     Vec::new()
                 }
-                Err(e) => vec![text(LEVEL_ERROR, &e)],
+                Err(e) => vec![text(LEVEL_ERROR, &e.to_string())],
             },
             k => vec![text(LEVEL_ERROR, &format!("unknown package type {k}"))],
         }
@@ -1112,7 +1112,7 @@ impl RtdeSession {
     }
 
     /// The data package (and new controller messages) due now, if streaming.
-    fn due(&mut self, sim: &Mutex<Sim>) -> Result<Replies, String> {
+    fn due(&mut self, sim: &Mutex<Sim>) -> Result<Replies, PackageError> {
         let now = Instant::now();
         let Some(rec) = self
             .output

@@ -462,20 +462,18 @@ impl Recipe {
         1 + self.types.iter().map(|t| t.size()).sum::<usize>()
     }
     /// Decodes a data package's payload (recipe id first).
-    pub fn decode(&self, payload: &[u8]) -> Result<Vec<Value>, String> {
+    pub fn decode(&self, payload: &[u8]) -> Result<Vec<Value>, PackageError> {
         if payload.first() != Some(&self.id) {
-            return Err(format!(
-                "data package for recipe {:?}, expected {}",
-                payload.first(),
-                self.id
-            ));
+            return Err(PackageError::WrongRecipe {
+                got: payload.first().copied(),
+                expected: self.id,
+            });
         }
         if payload.len() != self.payload_size() {
-            return Err(format!(
-                "data package of {} bytes, the recipe needs {}",
-                payload.len(),
-                self.payload_size()
-            ));
+            return Err(PackageError::WrongSize {
+                got: payload.len(),
+                needs: self.payload_size(),
+            });
         }
         let mut at = 1;
         let mut out = Vec::with_capacity(self.types.len());
@@ -483,28 +481,26 @@ impl Recipe {
             let v = payload
                 .get(at..)
                 .and_then(|b| Value::decode(t, b))
-                .ok_or_else(|| "data package too short".to_string())?;
+                .ok_or(PackageError::TooShort)?;
             at += t.size();
             out.push(v);
         }
         Ok(out)
     }
-    pub fn encode(&self, values: &[Value]) -> Result<Vec<u8>, String> {
+    pub fn encode(&self, values: &[Value]) -> Result<Vec<u8>, PackageError> {
         if values.len() != self.types.len() {
-            return Err(format!(
-                "{} values for a recipe of {}",
-                values.len(),
-                self.types.len()
-            ));
+            return Err(PackageError::ValueCount {
+                got: values.len(),
+                needs: self.types.len(),
+            });
         }
         let mut out = vec![self.id];
         for (v, t) in values.iter().zip(&self.types) {
             if v.kind() != *t {
-                return Err(format!(
-                    "a {} value for a {} field",
-                    v.kind().name(),
-                    t.name()
-                ));
+                return Err(PackageError::WrongType {
+                    got: v.kind().name(),
+                    field: t.name(),
+                });
             }
             v.encode(&mut out);
         }
@@ -536,13 +532,13 @@ impl TextMessage {
         out.push(self.level);
         out
     }
-    pub fn decode(p: &[u8]) -> Result<TextMessage, String> {
-        let bad = || "malformed text message".to_string();
-        let ml = *p.first().ok_or_else(bad)? as usize;
-        let m = p.get(1..1 + ml).ok_or_else(bad)?;
-        let sl = *p.get(1 + ml).ok_or_else(bad)? as usize;
-        let s = p.get(2 + ml..2 + ml + sl).ok_or_else(bad)?;
-        let level = *p.get(2 + ml + sl).ok_or_else(bad)?;
+    pub fn decode(p: &[u8]) -> Result<TextMessage, PackageError> {
+        let bad = PackageError::MalformedText;
+        let ml = *p.first().ok_or(bad)? as usize;
+        let m = p.get(1..1 + ml).ok_or(bad)?;
+        let sl = *p.get(1 + ml).ok_or(bad)? as usize;
+        let s = p.get(2 + ml..2 + ml + sl).ok_or(bad)?;
+        let level = *p.get(2 + ml + sl).ok_or(bad)?;
         Ok(TextMessage {
             message: String::from_utf8_lossy(m).into_owned(),
             source: String::from_utf8_lossy(s).into_owned(),
@@ -730,40 +726,51 @@ impl std::fmt::Display for RecipeRefusal {
 }
 
 /// RTDE failures.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum RtdeError {
-    Io(io::Error),
+    #[error("RTDE connection: {0}")]
+    Io(#[from] io::Error),
     /// The controller said no (protocol version, start).
+    #[error("RTDE: the controller refused: {0}")]
     Refused(String),
     /// The controller did not accept a recipe, with the names it refused.
+    #[error("RTDE: {0}")]
     Recipe(RecipeRefusal),
     /// A request this client will not send (bad names, bad frequency).
+    #[error("RTDE: invalid request: {0}")]
     Invalid(String),
     /// The controller sent something that does not fit the protocol.
+    #[error("RTDE protocol error: {0}")]
     Protocol(String),
+    /// A data package or text message that does not fit its recipe or layout.
+    #[error("RTDE protocol error: {0}")]
+    Package(#[from] PackageError),
     /// No package within the timeout.
+    #[error("RTDE: no data within the timeout")]
     Timeout,
 }
 
-impl std::fmt::Display for RtdeError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RtdeError::Io(e) => write!(f, "RTDE connection: {e}"),
-            RtdeError::Refused(m) => write!(f, "RTDE: the controller refused: {m}"),
-            RtdeError::Recipe(r) => write!(f, "RTDE: {r}"),
-            RtdeError::Invalid(m) => write!(f, "RTDE: invalid request: {m}"),
-            RtdeError::Protocol(m) => write!(f, "RTDE protocol error: {m}"),
-            RtdeError::Timeout => write!(f, "RTDE: no data within the timeout"),
-        }
-    }
-}
-
-impl std::error::Error for RtdeError {}
-
-impl From<io::Error> for RtdeError {
-    fn from(e: io::Error) -> Self {
-        RtdeError::Io(e)
-    }
+/// Why a data package or text message payload cannot be encoded or decoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PackageError {
+    /// The payload's recipe id (none when the payload is empty) is not the recipe's.
+    #[error("data package for recipe {got:?}, expected {expected}")]
+    WrongRecipe { got: Option<u8>, expected: u8 },
+    #[error("data package of {got} bytes, the recipe needs {needs}")]
+    WrongSize { got: usize, needs: usize },
+    #[error("data package too short")]
+    TooShort,
+    #[error("{got} values for a recipe of {needs}")]
+    ValueCount { got: usize, needs: usize },
+    /// A value of type `got` (RTDE type name) for a field of type `field`.
+    #[error("a {got} value for a {field} field")]
+    WrongType {
+        got: &'static str,
+        field: &'static str,
+    },
+    /// A text message whose lengths run past its end.
+    #[error("malformed text message")]
+    MalformedText,
 }
 
 /// What the client received.
@@ -938,7 +945,7 @@ impl RtdeClient {
             .input
             .as_ref()
             .ok_or_else(|| RtdeError::Protocol("no input recipe".into()))?;
-        let p = recipe.encode(values).map_err(RtdeError::Protocol)?;
+        let p = recipe.encode(values)?;
         self.send(DATA_PACKAGE, &p)
     }
 
@@ -954,10 +961,10 @@ impl RtdeClient {
                     return recipe
                         .decode(&p.payload)
                         .map(Incoming::Data)
-                        .map_err(RtdeError::Protocol);
+                        .map_err(RtdeError::from);
                 }
                 TEXT_MESSAGE => {
-                    let m = TextMessage::decode(&p.payload).map_err(RtdeError::Protocol)?;
+                    let m = TextMessage::decode(&p.payload)?;
                     return Ok(Incoming::Text(m));
                 }
                 // Late replies (e.g. to pause) are not data.

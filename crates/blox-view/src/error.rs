@@ -11,6 +11,13 @@ pub enum ViewError {
     /// The folder given to the viewer is not a run folder.
     #[error("{path} is not a run folder: {why}")]
     NotARun { path: PathBuf, why: String },
+    /// A file path asked of the viewer that leads outside the run folder (`..`, an
+    /// absolute path, a backslash, a NUL byte, a link pointing out).
+    #[error("{0:?} is outside the run folder")]
+    OutsideRun(String),
+    /// A file path inside the run folder where there is no file.
+    #[error("{0:?}: no such file in the run folder")]
+    NoSuchFile(String),
     #[error("cannot render: {0}")]
     Render(#[from] blox_render::RenderError),
     #[error("{what} {path}: {source}")]

@@ -92,25 +92,28 @@ impl RunFolderView {
 
     /// The file at `rel` (a URL path below `/files/`, already percent-decoded) if it
     /// lies inside the run folder. `..`, absolute paths, backslashes, NUL bytes and
-    /// symbolic links that lead outside are all refused (`Err(true)`); a path that
-    /// is simply missing is `Err(false)`.
-    pub fn resolve(&self, rel: &str) -> Result<PathBuf, bool> {
+    /// symbolic links that lead outside are all refused ([`ViewError::OutsideRun`]);
+    /// a path that is simply missing is [`ViewError::NoSuchFile`].
+    pub fn resolve(&self, rel: &str) -> Result<PathBuf, ViewError> {
+        let outside = || ViewError::OutsideRun(rel.to_owned());
+        let missing = || ViewError::NoSuchFile(rel.to_owned());
         if rel.is_empty() || rel.contains('\0') || rel.contains('\\') || rel.starts_with('/') {
-            return Err(true);
+            return Err(outside());
         }
         let p = Path::new(rel);
         if !p.components().all(|c| matches!(c, Component::Normal(_))) {
-            return Err(true);
+            return Err(outside());
         }
         let full = self.root.join(p);
-        let canon = full.canonicalize().map_err(|_| false)?;
+        // Whatever the reason it cannot be followed, there is no file to serve there.
+        let canon = full.canonicalize().map_err(|_| missing())?;
         if !canon.starts_with(&self.root) {
-            return Err(true);
+            return Err(outside());
         }
         if canon.is_file() {
             Ok(canon)
         } else {
-            Err(false)
+            Err(missing())
         }
     }
 

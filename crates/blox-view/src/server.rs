@@ -148,11 +148,11 @@ pub fn handle(run: &RunFolderView, method: &str, target: &str) -> Response {
                 Ok(bytes) => Response::new(200, content_type(&file), bytes),
                 Err(_) => Response::text(404, "cannot read that file"),
             },
-            Err(true) => Response::text(
+            Err(ViewError::OutsideRun(_)) => Response::text(
                 403,
                 "forbidden: only files inside the run folder are served",
             ),
-            Err(false) => Response::text(404, "no such file in the run folder"),
+            Err(_) => Response::text(404, "no such file in the run folder"),
         },
         p => match asset(&p[1..]) {
             Some(a) => {

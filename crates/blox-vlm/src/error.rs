@@ -81,6 +81,20 @@ pub enum VlmError {
     Cache(String),
 }
 
+/// What an HTTP 200 body lacks to be a chat completion (OpenAI's form).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("the answer has no choices[0]")]
+    NoChoice,
+    #[error("choices[0] has no message")]
+    NoMessage,
+    #[error("choices[0].message has no content")]
+    NoContent,
+    /// `content` is neither a string nor a list of text parts.
+    #[error("choices[0].message.content is not text")]
+    ContentNotText,
+}
+
 impl VlmError {
     /// Worth another attempt (rate limits, server errors, timeouts, broken connections).
     pub fn is_transient(&self) -> bool {

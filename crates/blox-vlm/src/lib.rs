@@ -23,7 +23,7 @@ pub mod types;
 
 pub use cache::{CacheStats, CachedVlm, cache_key};
 pub use client::{ClientStats, DEFAULT_BASE_URL, HttpVlm, VlmConfig};
-pub use error::{Secret, VlmError, redact};
+pub use error::{Secret, VlmError, WireError, redact};
 pub use transcript::{Transcript, TranscriptEntry};
 pub use types::{ChatRequest, ChatResponse, ContentPart, Message, Role, Usage, png_data_url};
 

@@ -1,6 +1,7 @@
 //! The chat request and response of the OpenAI wire format, reduced to what bloxnet
 //! uses: text and image parts, temperature, max_tokens, seed; answer text and usage.
 
+use crate::error::WireError;
 use base64::Engine;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
@@ -203,12 +204,12 @@ pub struct ChatResponse {
 
 impl ChatResponse {
     /// Reads an OpenAI chat-completion body; `Err` says what is missing.
-    pub fn from_wire(body: &Value) -> Result<ChatResponse, String> {
+    pub fn from_wire(body: &Value) -> Result<ChatResponse, WireError> {
         let choice = body
             .get("choices")
             .and_then(|c| c.get(0))
-            .ok_or("the answer has no choices[0]")?;
-        let msg = choice.get("message").ok_or("choices[0] has no message")?;
+            .ok_or(WireError::NoChoice)?;
+        let msg = choice.get("message").ok_or(WireError::NoMessage)?;
         let text = match msg.get("content") {
             Some(Value::String(s)) => s.clone(),
             // Some servers answer with a list of parts.
@@ -218,9 +219,9 @@ impl ChatResponse {
                 .collect::<Vec<_>>()
                 .join(""),
             Some(Value::Null) | None => {
-                return Err("choices[0].message has no content".into());
+                return Err(WireError::NoContent);
             }
-            Some(_) => return Err("choices[0].message.content is not text".into()),
+            Some(_) => return Err(WireError::ContentNotText),
         };
         let usage = body
             .get("usage")

@@ -274,7 +274,7 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
         Ok(p) => p,
         Err(reason) => {
             out.json["ok"] = json!(false);
-            out.json["refused"] = json!(reason);
+            out.json["refused"] = json!(reason.to_string());
             out.tail = format!("{}: REFUSED: {reason}\n", args.design.display());
             return out.finish(camera.as_ref(), 1);
         }

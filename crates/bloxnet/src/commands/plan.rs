@@ -5,7 +5,7 @@
 use crate::error::CliError;
 use crate::load;
 use blox_core::{Assignment, BlockSet, Design};
-use blox_robot::check::plan_checked;
+use blox_robot::check::{PlanFailure, plan_checked};
 use blox_robot::planner::standing_low_first_order;
 use blox_robot::{CheckReport, Joints, Plan, PlanOptions, Scene, StepKind, Workcell};
 use blox_sim::PhysicsParams;
@@ -82,7 +82,7 @@ impl Planner {
         scene: &Scene,
         start: Option<Joints>,
         reset: bool,
-    ) -> Result<(Plan, CheckReport), String> {
+    ) -> Result<(Plan, CheckReport), PlanFailure> {
         let opts = PlanOptions {
             start_joints: start,
             reset,
@@ -97,7 +97,6 @@ impl Planner {
             &opts,
             self.fallback.as_deref(),
         )
-        .map_err(|e| e.to_string())
     }
 }
 
@@ -109,7 +108,7 @@ pub fn make_plan(
     set: &BlockSet,
     w: &Workcell,
     reset: bool,
-) -> Result<Result<(Plan, CheckReport), String>, CliError> {
+) -> Result<Result<(Plan, CheckReport), PlanFailure>, CliError> {
     let planner = Planner::new(design, set, w)?;
     let scene = Scene::from_file(scene, set)?;
     Ok(planner.plan(&scene, None, reset))
@@ -124,7 +123,10 @@ pub fn run(args: &PlanArgs) -> Result<i32, CliError> {
             if args.json {
                 println!(
                     "{}",
-                    serde_json::to_string_pretty(&json!({"ok": false, "refused": reason})).unwrap()
+                    serde_json::to_string_pretty(
+                        &json!({"ok": false, "refused": reason.to_string()})
+                    )
+                    .unwrap()
                 );
             } else {
                 println!("{}: REFUSED: {reason}", args.design.display());
