@@ -27,7 +27,6 @@ use blox_sim::PhysicsParams;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::fmt;
 
 /// Which margins to compute (each costs `directions + 1` small programs per block).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -148,18 +147,11 @@ impl EquilibriumOptions {
 }
 
 /// Input the analysis cannot use (non-finite numbers, bad options); every problem listed.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[error("{}", .problems.join("; "))]
 pub struct EquilibriumError {
     pub problems: Vec<String>,
 }
-
-impl fmt::Display for EquilibriumError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.problems.join("; "))
-    }
-}
-
-impl std::error::Error for EquilibriumError {}
 
 /// The verdict on one prefix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

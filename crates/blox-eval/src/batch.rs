@@ -288,12 +288,8 @@ pub fn read_failure(dir: &Path, slug: &str) -> Option<FailureRecord> {
 /// Makes `dir` a batch folder of `list`: writes `objects.json`, or checks that the
 /// one there is the same list (shards of one batch share the folder).
 pub fn prepare_dir(dir: &Path, list: &ObjectList) -> Result<(), EvalError> {
-    std::fs::create_dir_all(dir.join("objects")).map_err(|e| {
-        EvalError::Io(format!(
-            "cannot create {}: {e}",
-            dir.join("objects").display()
-        ))
-    })?;
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).map_err(|e| EvalError::file("create", &objects, e))?;
     let p = dir.join("objects.json");
     match std::fs::read_to_string(&p) {
         Ok(text) => {
@@ -489,8 +485,7 @@ fn write_failure(
         seconds,
     };
     let d = object_dir(dir, &o.slug());
-    std::fs::create_dir_all(&d)
-        .map_err(|e| EvalError::Io(format!("cannot create {}: {e}", d.display())))?;
+    std::fs::create_dir_all(&d).map_err(|e| EvalError::file("create", &d, e))?;
     write_atomic(
         &d.join(FAILURE),
         serde_json::to_string_pretty(&rec)

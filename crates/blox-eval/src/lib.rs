@@ -41,7 +41,7 @@ pub use ranking::{Ranking, parse_ranking};
 pub use recognizability::{RecognizabilityOptions, RecognizabilityReport, run_recognizability};
 pub use report::{ReportFiles, write_report};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why an evaluation step could not run (as opposed to one design failing in it).
 #[derive(Debug, thiserror::Error)]
@@ -49,9 +49,41 @@ pub enum EvalError {
     /// Something the user gave is wrong (exit code 2 in the CLI).
     #[error("{0}")]
     Input(String),
-    /// A file could not be read or written.
+    /// A picture could not be drawn or written (the drawing code reports it as text).
     #[error("{0}")]
     Io(String),
+    /// A file or folder could not be read, written or created.
+    #[error("cannot {action} {}: {source}", path.display())]
+    File {
+        /// `read`, `write` or `create`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A JSON file of ours that does not hold what it should.
+    #[error("{} is not readable: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// An object list (its file, or the built-in one) that is not JSON.
+    #[error("{list}: not JSON: {source}")]
+    ListNotJson {
+        list: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// Entry `entry` (from 0) of an object list has colours the designer cannot use.
+    #[error("{list}: entry {entry} ({name:?}): {source}")]
+    ObjectColors {
+        list: String,
+        entry: usize,
+        name: String,
+        #[source]
+        source: blox_offline::OfflineError,
+    },
     /// The object list (named by `list`: its file, or the built-in one) is refused.
     #[error("{list}: {source}")]
     ObjectList {
@@ -73,6 +105,17 @@ pub enum EvalError {
     /// `--n` with no number in it.
     #[error("--n needs at least one number of labels, e.g. --n 5,10,15,20")]
     NoLabelCounts,
+}
+
+impl EvalError {
+    /// A failed file operation on `path`, the I/O error kept as the source.
+    pub(crate) fn file(action: &'static str, path: &Path, source: std::io::Error) -> EvalError {
+        EvalError::File {
+            action,
+            path: path.to_owned(),
+            source,
+        }
+    }
 }
 
 /// Why a list of objects cannot be used: entries are named by their index (from 0).
@@ -130,8 +173,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     if let Some(p) = path.parent() {
-        std::fs::create_dir_all(p)
-            .map_err(|e| EvalError::Io(format!("cannot create {}: {e}", p.display())))?;
+        std::fs::create_dir_all(p).map_err(|e| EvalError::file("create", p, e))?;
     }
     let name = path
         .file_name()
@@ -146,14 +188,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| {
             let _ = std::fs::remove_file(&tmp);
-            EvalError::Io(format!("cannot write {}: {e}", path.display()))
+            EvalError::file("write", path, e)
         })
 }
 
 /// Reads a JSON file of ours into `T`.
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, EvalError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| EvalError::Io(format!("cannot read {}: {e}", path.display())))?;
-    serde_json::from_str(&text)
-        .map_err(|e| EvalError::Input(format!("{} is not readable: {e}", path.display())))
+    let text = std::fs::read_to_string(path).map_err(|e| EvalError::file("read", path, e))?;
+    serde_json::from_str(&text).map_err(|source| EvalError::Unreadable {
+        path: path.to_owned(),
+        source,
+    })
 }

@@ -35,15 +35,17 @@ impl ObjectList {
     }
 
     pub fn from_file(path: &Path) -> Result<ObjectList, EvalError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| EvalError::Input(format!("cannot read {}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| EvalError::file("read", path, e))?;
         ObjectList::parse(&text, &path.display().to_string())
     }
 
     /// Reads a list; every problem names the entry.
     pub fn parse(text: &str, source: &str) -> Result<ObjectList, EvalError> {
         let bad = |m: String| EvalError::Input(format!("{source}: {m}"));
-        let v: Value = serde_json::from_str(text).map_err(|e| bad(format!("not JSON: {e}")))?;
+        let v: Value = serde_json::from_str(text).map_err(|e| EvalError::ListNotJson {
+            list: source.to_owned(),
+            source: e,
+        })?;
         let items = v
             .as_array()
             .ok_or_else(|| bad("expected a JSON list of objects or names".into()))?;
@@ -80,8 +82,14 @@ impl ObjectList {
                         name: name.trim().to_owned(),
                         category: item["category"].as_str().unwrap_or("other").to_owned(),
                         aliases,
-                        colors: blox_offline::library::parse_colors(&item["colors"])
-                            .map_err(|e| bad(format!("entry {i} ({name:?}): {e}")))?,
+                        colors: blox_offline::library::parse_colors(&item["colors"]).map_err(
+                            |e| EvalError::ObjectColors {
+                                list: source.to_owned(),
+                                entry: i,
+                                name: name.to_owned(),
+                                source: e,
+                            },
+                        )?,
                     }
                 }
                 _ => return Err(bad(format!("entry {i} is neither an object nor a name"))),

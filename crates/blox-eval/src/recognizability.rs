@@ -314,8 +314,7 @@ pub async fn run_recognizability(
             continue;
         };
         let path = object_dir(dir, &o.slug()).join(&m.iso);
-        let png = std::fs::read(&path)
-            .map_err(|e| EvalError::Io(format!("cannot read {}: {e}", path.display())))?;
+        let png = std::fs::read(&path).map_err(|e| EvalError::file("read", &path, e))?;
         let png = Arc::new(png);
         for &n in &opts.ns {
             work.push((i, make_query(list, i, n, opts.seed)?, png.clone()));

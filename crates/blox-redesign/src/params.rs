@@ -3,7 +3,6 @@
 
 use blox_equilibrium::RobustOptions;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 /// Default collision threshold (mm): a side-by-side gap below this is widened. Chosen
 /// from measurements (docs/redesign.md, 2 mm / 2 deg noise): two pillars with a gap of
@@ -304,7 +303,8 @@ fn positive(p: &mut Vec<String>, name: &str, v: f64, zero_ok: bool) {
 }
 
 /// Bad parameters or an input the computation cannot use; every problem is listed.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[error("{}", .problems.join("; "))]
 pub struct ParamError {
     pub problems: Vec<String>,
 }
@@ -323,14 +323,6 @@ impl ParamError {
         }
     }
 }
-
-impl fmt::Display for ParamError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.problems.join("; "))
-    }
-}
-
-impl std::error::Error for ParamError {}
 
 /// Checks that a design's numbers can be simulated (finite positions, yaws and
 /// dimensions). Designs read by blox-core always pass; hand-built ones may not.

@@ -19,7 +19,6 @@ use crate::plan::{Op, Plan, StepKind};
 use crate::workcell::Workcell;
 use glam::DVec3;
 use serde::Serialize;
-use std::fmt;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -33,7 +32,8 @@ pub enum CheckKind {
 }
 
 /// The first problem found, with where it is.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[error("step {step} ({}), waypoint \"{waypoint}\": {message}", .step_kind.as_str())]
 pub struct CheckError {
     pub step: usize,
     pub step_kind: StepKind,
@@ -41,21 +41,6 @@ pub struct CheckError {
     pub kind: CheckKind,
     pub message: String,
 }
-
-impl fmt::Display for CheckError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "step {} ({}), waypoint \"{}\": {}",
-            self.step,
-            self.step_kind.as_str(),
-            self.waypoint,
-            self.message
-        )
-    }
-}
-
-impl std::error::Error for CheckError {}
 
 /// What the check measured on a plan that passed.
 #[derive(Clone, Debug, PartialEq, Serialize)]

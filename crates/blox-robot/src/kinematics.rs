@@ -16,7 +16,6 @@ use crate::math::{Pose, rot_x, rot_z, wrap_pi};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
-use std::fmt;
 
 /// Standard DH parameters of a 6-axis UR arm (m, rad).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -53,50 +52,34 @@ pub struct IkSolution {
 }
 
 /// Why a pose has no IK solution.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum IkError {
     /// The wrist centre lies closer to the base axis than the shoulder offset d4:
     /// no joint-1 angle puts it in the arm plane (the shoulder singularity region).
+    #[error(
+        "the wrist centre is {:.1} mm from the base axis, inside the {:.1} mm shoulder offset (shoulder singularity)",
+        radius_m * 1e3,
+        d4_m * 1e3
+    )]
     ShoulderSingularity { radius_m: f64, d4_m: f64 },
     /// The wrist is farther from (or closer to) the shoulder than the two links reach.
+    #[error(
+        "out of reach: the wrist is {:.1} mm from the shoulder, the arm spans {:.1}..{:.1} mm",
+        distance_m * 1e3,
+        min_m * 1e3,
+        max_m * 1e3
+    )]
     OutOfReach {
         distance_m: f64,
         min_m: f64,
         max_m: f64,
     },
     /// Solutions exist but none within the joint limits.
+    #[error("all {solutions} inverse-kinematics solutions violate the joint limits")]
     JointLimits { solutions: usize },
     /// The pose has a non-finite component.
+    #[error("the pose is not finite")]
     NotFinite,
-}
-
-impl fmt::Display for IkError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            IkError::ShoulderSingularity { radius_m, d4_m } => write!(
-                f,
-                "the wrist centre is {:.1} mm from the base axis, inside the {:.1} mm shoulder offset (shoulder singularity)",
-                radius_m * 1e3,
-                d4_m * 1e3
-            ),
-            IkError::OutOfReach {
-                distance_m,
-                min_m,
-                max_m,
-            } => write!(
-                f,
-                "out of reach: the wrist is {:.1} mm from the shoulder, the arm spans {:.1}..{:.1} mm",
-                distance_m * 1e3,
-                min_m * 1e3,
-                max_m * 1e3
-            ),
-            IkError::JointLimits { solutions } => write!(
-                f,
-                "all {solutions} inverse-kinematics solutions violate the joint limits"
-            ),
-            IkError::NotFinite => write!(f, "the pose is not finite"),
-        }
-    }
 }
 
 /// Joint limits (rad), lower and upper per joint.

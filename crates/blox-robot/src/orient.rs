@@ -73,14 +73,14 @@ pub struct BracketLimits {
     pub support_margin: f64,
 }
 
-/// Why a block cannot be re-oriented.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ReorientError(pub String);
-
-impl std::fmt::Display for ReorientError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Why a block cannot be re-oriented: every bracket step tried from `from` up, and
+/// why each was refused (`x up to y up: its y-face is too small for the cup`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("no bracket steps turn it from {} up to {} up ({})", .from.as_str(), .to.as_str(), .reasons.join("; "))]
+pub struct ReorientError {
+    pub from: Axis,
+    pub to: Axis,
+    pub reasons: Vec<String>,
 }
 
 /// Can the cup seal on the face whose normal is `n`?
@@ -201,12 +201,11 @@ pub fn plan_reorientation(
         }
     }
     reasons.dedup();
-    Err(ReorientError(format!(
-        "no bracket steps turn it from {} up to {} up ({})",
-        current.axis.as_str(),
-        goal.as_str(),
-        reasons.join("; ")
-    )))
+    Err(ReorientError {
+        from: current.axis,
+        to: goal,
+        reasons,
+    })
 }
 
 #[cfg(test)]
@@ -272,7 +271,7 @@ mod tests {
         let ext = DVec3::new(0.09, 0.07, 0.02);
         let e = plan_reorientation(Shape::Cuboid, ext, up(Axis::Z, true), Axis::X, None, &l)
             .unwrap_err();
-        assert!(e.0.contains("too small for the cup"), "{e}");
+        assert!(e.to_string().contains("too small for the cup"), "{e}");
         // A long bar that may not rest on its long side in the bracket still goes
         // via the other axis when that is allowed: x up from z up needs w = x, too
         // long for 40 mm faces; a chain cannot help either (x is always the last w).
@@ -281,7 +280,7 @@ mod tests {
         let bar = DVec3::new(0.1, 0.025, 0.025);
         let e = plan_reorientation(Shape::Cuboid, bar, up(Axis::Z, true), Axis::X, None, &l)
             .unwrap_err();
-        assert!(e.0.contains("too long"), "{e}");
+        assert!(e.to_string().contains("too long"), "{e}");
     }
 
     #[test]

@@ -30,7 +30,6 @@ use crate::workcell::Workcell;
 use blox_core::{Assignment, Axis, BlockSet, Design, Dimensions, Shape};
 use glam::{DMat3, DVec3};
 use std::f64::consts::{FRAC_PI_2, PI};
-use std::fmt;
 
 /// Knobs of the planner.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,7 +88,8 @@ pub fn standing_low_first_order(
 }
 
 /// Why no plan could be made; names the step or the block.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}: {message}", place(*step, what))]
 pub struct PlanError {
     pub step: Option<usize>,
     pub what: String,
@@ -99,16 +99,13 @@ pub struct PlanError {
     pub missing_blocks: bool,
 }
 
-impl fmt::Display for PlanError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.step {
-            Some(n) => write!(f, "step {n} ({}): {}", self.what, self.message),
-            None => write!(f, "{}: {}", self.what, self.message),
-        }
+/// Where a plan went wrong: `step N (what)`, or just what when no step is concerned.
+fn place(step: Option<usize>, what: &str) -> String {
+    match step {
+        Some(n) => format!("step {n} ({what})"),
+        None => what.to_owned(),
     }
 }
-
-impl std::error::Error for PlanError {}
 
 fn err(what: impl Into<String>, message: impl Into<String>) -> PlanError {
     PlanError {
