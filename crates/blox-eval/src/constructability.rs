@@ -203,10 +203,8 @@ pub struct ConstructabilityReport {
 }
 
 /// Loads a design as `bloxnet assemble` does: matched to the set, typed, dropped.
-fn load_design(path: &Path, set: &BlockSet, name: &str) -> Result<Design, String> {
-    let mut design = blox_sim::load_design(path, set)
-        .map_err(|e| e.to_string())?
-        .design;
+fn load_design(path: &Path, set: &BlockSet, name: &str) -> Result<Design, blox_core::InputError> {
+    let mut design = blox_sim::load_design(path, set)?.design;
     if design.name.is_none() {
         design.name = Some(name.to_owned());
     }
@@ -273,7 +271,7 @@ fn evaluate(
     let design = match load_design(&folder.join(&marker.design), &set, &o.name) {
         Ok(d) => d,
         Err(e) => {
-            row.error = Some(e);
+            row.error = Some(e.to_string());
             return row;
         }
     };
