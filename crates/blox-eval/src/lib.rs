@@ -161,7 +161,7 @@ pub enum RankingError {
     Empty,
     /// No JSON list in the answer (the reader's problem says what it found).
     #[error("{}", .0.message)]
-    NoList(blox_core::Problem),
+    NoList(Box<blox_core::Problem>),
     /// A list none of whose items is a shown label; holds how many labels there are.
     #[error("the JSON list names none of the {0} labels")]
     NoLabel(usize),

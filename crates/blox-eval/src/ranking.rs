@@ -83,7 +83,7 @@ pub fn parse_ranking(
         if text.trim().is_empty() {
             RankingError::Empty
         } else {
-            RankingError::NoList(p)
+            RankingError::NoList(Box::new(p))
         }
     })?;
     let list = match &v {
