@@ -91,13 +91,35 @@ impl ColorRegion {
     }
 }
 
+/// What is wrong with an object list or its colours (messages name the entry and
+/// field, and say what is allowed).
+#[derive(Debug, thiserror::Error)]
+pub enum ObjectsError {
+    #[error("colour {0:?} is not a hex colour (allowed: \"#RRGGBB\", e.g. \"#1c1c1c\")")]
+    BadColour(String),
+    #[error(
+        "colors: {0} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})"
+    )]
+    ColorsShape(#[source] serde_json::Error),
+    #[error("{}", .0.join("; "))]
+    BadColors(Vec<String>),
+    #[error("objects.json: {0}")]
+    Json(#[source] serde_json::Error),
+    #[error("objects.json: {0}")]
+    Shape(&'static str),
+    #[error("objects.json: {name:?}: {source}")]
+    Object {
+        name: String,
+        #[source]
+        source: Box<ObjectsError>,
+    },
+}
+
 /// `#RRGGBB` (or `RRGGBB`) as RGBA in 0-1.
-pub fn parse_hex(s: &str) -> Result<[f64; 4], String> {
+pub fn parse_hex(s: &str) -> Result<[f64; 4], ObjectsError> {
     let h = s.trim().trim_start_matches('#');
     if h.len() != 6 || !h.chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(format!(
-            "colour {s:?} is not a hex colour (allowed: \"#RRGGBB\", e.g. \"#1c1c1c\")"
-        ));
+        return Err(ObjectsError::BadColour(s.to_owned()));
     }
     let byte = |i: usize| u8::from_str_radix(&h[i..i + 2], 16).expect("checked hex") as f64 / 255.0;
     Ok([byte(0), byte(2), byte(4), 1.0])
@@ -128,30 +150,29 @@ pub fn validate(regions: &[ColorRegion]) -> Vec<String> {
 }
 
 /// Reads an object's `"colors"` (absent: none); problems name the field.
-pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, String> {
+pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, ObjectsError> {
     if v.is_null() {
         return Ok(Vec::new());
     }
-    let regions: Vec<ColorRegion> = serde_json::from_value(v.clone()).map_err(|e| {
-        format!("colors: {e} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})")
-    })?;
+    let regions: Vec<ColorRegion> =
+        serde_json::from_value(v.clone()).map_err(ObjectsError::ColorsShape)?;
     let problems = validate(&regions);
     if problems.is_empty() {
         Ok(regions)
     } else {
-        Err(problems.join("; "))
+        Err(ObjectsError::BadColors(problems))
     }
 }
 
 /// Reads `[{"name", "category", "aliases"?, "colors"?}, ...]`.
-pub fn parse_objects(json: &str) -> Result<Vec<Object>, String> {
-    let v: Value = serde_json::from_str(json).map_err(|e| format!("objects.json: {e}"))?;
-    let list = v.as_array().ok_or("objects.json: expected a list")?;
+pub fn parse_objects(json: &str) -> Result<Vec<Object>, ObjectsError> {
+    let v: Value = serde_json::from_str(json).map_err(ObjectsError::Json)?;
+    let list = v.as_array().ok_or(ObjectsError::Shape("expected a list"))?;
     list.iter()
         .map(|o| {
             let name = o["name"]
                 .as_str()
-                .ok_or("objects.json: an entry has no name")?;
+                .ok_or(ObjectsError::Shape("an entry has no name"))?;
             Ok(Object {
                 name: name.to_owned(),
                 category: o["category"].as_str().unwrap_or("other").to_owned(),
@@ -163,8 +184,10 @@ pub fn parse_objects(json: &str) -> Result<Vec<Object>, String> {
                             .collect()
                     })
                     .unwrap_or_default(),
-                colors: parse_colors(&o["colors"])
-                    .map_err(|e| format!("objects.json: {name:?}: {e}"))?,
+                colors: parse_colors(&o["colors"]).map_err(|e| ObjectsError::Object {
+                    name: name.to_owned(),
+                    source: Box::new(e),
+                })?,
             })
         })
         .collect()

@@ -41,7 +41,7 @@ pub use ranking::{Ranking, parse_ranking};
 pub use recognizability::{RecognizabilityOptions, RecognizabilityReport, run_recognizability};
 pub use report::{ReportFiles, write_report};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why an evaluation step could not run (as opposed to one design failing in it).
 #[derive(Debug, thiserror::Error)]
@@ -49,9 +49,122 @@ pub enum EvalError {
     /// Something the user gave is wrong (exit code 2 in the CLI).
     #[error("{0}")]
     Input(String),
-    /// A file could not be read or written.
+    /// A picture could not be drawn or written (the drawing code reports it as text).
     #[error("{0}")]
     Io(String),
+    /// A file or folder could not be read, written or created.
+    #[error("cannot {action} {}: {source}", path.display())]
+    File {
+        /// `read`, `write` or `create`.
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A JSON file of ours that does not hold what it should.
+    #[error("{} is not readable: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// An object list (its file, or the built-in one) that is not JSON.
+    #[error("{list}: not JSON: {source}")]
+    ListNotJson {
+        list: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// Entry `entry` (from 0) of an object list has colours the designer cannot use.
+    #[error("{list}: entry {entry} ({name:?}): {source}")]
+    ObjectColors {
+        list: String,
+        entry: usize,
+        name: String,
+        #[source]
+        source: blox_core::objects::ObjectsError,
+    },
+    /// The object list (named by `list`: its file, or the built-in one) is refused.
+    #[error("{list}: {source}")]
+    ObjectList {
+        list: String,
+        #[source]
+        source: ObjectListError,
+    },
+    /// `--shard` that is not `K/N` with `0 <= K < N`.
+    #[error(
+        "--shard {0:?} is not K/N with 0 <= K < N (shards are numbered from 0, e.g. 0/4 .. 3/4)"
+    )]
+    BadShard(String),
+    /// An entry of `--n` that is not a whole number.
+    #[error("--n: {0:?} is not a whole number (e.g. --n 5,10,15,20)")]
+    NotALabelCount(String),
+    /// An entry of `--n` below 2.
+    #[error("--n: {0} labels leave nothing to choose from (at least 2)")]
+    TooFewLabels(usize),
+    /// `--n` with no number in it.
+    #[error("--n needs at least one number of labels, e.g. --n 5,10,15,20")]
+    NoLabelCounts,
+}
+
+impl EvalError {
+    /// A failed file operation on `path`, the I/O error kept as the source.
+    pub(crate) fn file(action: &'static str, path: &Path, source: std::io::Error) -> EvalError {
+        EvalError::File {
+            action,
+            path: path.to_owned(),
+            source,
+        }
+    }
+}
+
+/// Why a list of objects cannot be used: entries are named by their index (from 0).
+#[derive(Debug, thiserror::Error)]
+pub enum ObjectListError {
+    #[error("the object list is empty")]
+    Empty,
+    /// Two entries with the same name (after normalising case and punctuation).
+    #[error(
+        "entries {first} and {second} name the same object ({first_name:?} and {second_name:?})"
+    )]
+    SameName {
+        first: usize,
+        second: usize,
+        first_name: String,
+        second_name: String,
+    },
+    /// Two names that make the same folder name.
+    #[error(
+        "entries {first} and {second} ({first_name:?}, {second_name:?}) would share the folder {folder:?}"
+    )]
+    SameFolder {
+        first: usize,
+        second: usize,
+        first_name: String,
+        second_name: String,
+        folder: String,
+    },
+    /// An alias that is the name of another entry.
+    #[error("entry {entry} ({name:?}) has the alias {alias:?}, which is the name of entry {other}")]
+    AliasIsName {
+        entry: usize,
+        name: String,
+        alias: String,
+        other: usize,
+    },
+}
+
+/// Why a judge's ranking answer cannot be read; the text goes back to the judge.
+#[derive(Debug, thiserror::Error)]
+pub enum RankingError {
+    #[error("the answer is empty")]
+    Empty,
+    /// No JSON list in the answer (the reader's problem says what it found).
+    #[error("{}", .0.message)]
+    NoList(Box<blox_core::Problem>),
+    /// A list none of whose items is a shown label; holds how many labels there are.
+    #[error("the JSON list names none of the {0} labels")]
+    NoLabel(usize),
 }
 
 /// Writes a file whole: a temporary name in the same folder, then a rename, so a
@@ -60,8 +173,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     if let Some(p) = path.parent() {
-        std::fs::create_dir_all(p)
-            .map_err(|e| EvalError::Io(format!("cannot create {}: {e}", p.display())))?;
+        std::fs::create_dir_all(p).map_err(|e| EvalError::file("create", p, e))?;
     }
     let name = path
         .file_name()
@@ -76,14 +188,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| {
             let _ = std::fs::remove_file(&tmp);
-            EvalError::Io(format!("cannot write {}: {e}", path.display()))
+            EvalError::file("write", path, e)
         })
 }
 
 /// Reads a JSON file of ours into `T`.
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, EvalError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| EvalError::Io(format!("cannot read {}: {e}", path.display())))?;
-    serde_json::from_str(&text)
-        .map_err(|e| EvalError::Input(format!("{} is not readable: {e}", path.display())))
+    let text = std::fs::read_to_string(path).map_err(|e| EvalError::file("read", path, e))?;
+    serde_json::from_str(&text).map_err(|source| EvalError::Unreadable {
+        path: path.to_owned(),
+        source,
+    })
 }

@@ -239,7 +239,9 @@ pub async fn judge_query(
                 out.ranked(&r, if attempt == 0 { "ok" } else { "repaired" });
                 return out;
             }
-            Err(problem) => {
+            Err(e) => {
+                // The judge is told in plain words; the record keeps the same words.
+                let problem = e.to_string();
                 out.problems.push(problem.clone());
                 messages.push(Message::assistant(answer.text));
                 messages.push(Message::user(repair_prompt(&problem, out.query.n)));
@@ -312,8 +314,7 @@ pub async fn run_recognizability(
             continue;
         };
         let path = object_dir(dir, &o.slug()).join(&m.iso);
-        let png = std::fs::read(&path)
-            .map_err(|e| EvalError::Io(format!("cannot read {}: {e}", path.display())))?;
+        let png = std::fs::read(&path).map_err(|e| EvalError::file("read", &path, e))?;
         let png = Arc::new(png);
         for &n in &opts.ns {
             work.push((i, make_query(list, i, n, opts.seed)?, png.clone()));

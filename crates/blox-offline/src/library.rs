@@ -11,6 +11,7 @@
 //! 5. an all-capitals or all-digit query (`UCB`, `42`) -> block font;
 //! 6. otherwise an error listing the closest names.
 
+use crate::OfflineError;
 use crate::icon::{Icon, IconSet};
 /// The benchmark's objects and names are plain data in `blox-core`; re-exported
 /// under the names this crate has always used.
@@ -215,21 +216,28 @@ impl Library {
     /// The built-in library plus every `*.json` Iconify set in `dir` (imported with
     /// `bloxnet silhouettes import`). A missing folder adds nothing; an unreadable
     /// file is an error naming it.
-    pub fn with_imported(dir: &Path) -> Result<Library, String> {
+    pub fn with_imported(dir: &Path) -> Result<Library, OfflineError> {
         let mut lib = Library::builtin();
         if !dir.is_dir() {
             return Ok(lib);
         }
         let mut files: Vec<_> = std::fs::read_dir(dir)
-            .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+            .map_err(|source| OfflineError::Io {
+                action: "read",
+                path: dir.to_owned(),
+                source,
+            })?
             .filter_map(Result::ok)
             .map(|e| e.path())
             .filter(|p| p.extension().is_some_and(|x| x == "json"))
             .collect();
         files.sort();
         for f in files {
-            let text = std::fs::read_to_string(&f)
-                .map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+            let text = std::fs::read_to_string(&f).map_err(|source| OfflineError::Io {
+                action: "read",
+                path: f.clone(),
+                source,
+            })?;
             lib.add(IconSet::from_json_str(&text, &f.display().to_string())?);
         }
         Ok(lib)

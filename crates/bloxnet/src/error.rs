@@ -33,6 +33,10 @@ impl CliError {
             CliError::Usage(m) | CliError::Run(m) => json!({"error": m}),
         }
     }
+    /// A library's error about the user's input or options, shown as it reads.
+    pub fn usage(e: impl fmt::Display) -> CliError {
+        CliError::Usage(e.to_string())
+    }
     /// An output file could not be written: the command could not run (exit 3), the
     /// input was fine.
     pub fn write(path: &std::path::Path, e: impl fmt::Display) -> CliError {
