@@ -395,8 +395,8 @@ more than {:.0} mm or turns more than {:.1} degrees.",
     );
     let ask = format!(
         "Change the design so that every block stays put at every step of the build, while it \
-still looks like a {}.",
-        f.context.target
+still looks like {}.",
+        with_article(&f.context.target)
     );
     correction(&f.context, &finding, &images, &ask)
 }
@@ -453,8 +453,8 @@ do not stand: in {} of {} tries, something falls once {} is placed.",
         "Revise the design so that it keeps its look (the same parts, in the same places, as far as \
 possible) but stands with room to spare: for example move the weak block's centre further in \
 over what supports it, widen or lower its support, or weigh down its other end. It must still \
-look like a {}.",
-        f.context.target
+look like {}.",
+        with_article(&f.context.target)
     );
     correction(
         &f.context,
@@ -483,7 +483,7 @@ pub struct LookFacts {
 /// design, what a viewer saw and guessed without knowing the target, the rating,
 /// and a request for a revision that reads more clearly and keeps standing.
 pub fn look_revise(f: &LookFacts) -> String {
-    let t = &f.target;
+    let a = with_article(&f.target);
     let mut s = format!(
         "{}\nThis is your current design, in build order, with the height z (mm) each block's \
 centre reached when it was dropped:\n```json\n{}\n```\nIt stands. We showed it to a viewer who \
@@ -502,13 +502,13 @@ was not told what it is meant to be. {TWO_VIEWS}",
         ));
     }
     s.push_str(&match f.target_rank {
-        Some(1) => format!(" A {t} was their first guess."),
-        Some(r) => format!(" A {t} was only their guess number {r}."),
-        None => format!(" A {t} was not among them."),
+        Some(1) => format!(" {} was their first guess.", capitalised(&a)),
+        Some(r) => format!(" {} was only their guess number {r}.", capitalised(&a)),
+        None => format!(" {} was not among them.", capitalised(&a)),
     });
     if let Some(score) = f.score {
         s.push_str(&format!(
-            "\nTold that it is meant to be a {t}, they rated the resemblance {score} of 5"
+            "\nTold that it is meant to be {a}, they rated the resemblance {score} of 5"
         ));
         match &f.reason {
             Some(r) => s.push_str(&format!(": \"{r}\"")),
@@ -516,8 +516,8 @@ was not told what it is meant to be. {TWO_VIEWS}",
         }
     }
     s.push_str(&format!(
-        "\nRevise the design so that a viewer recognises a {t} at first sight: change what made \
-them think of something else, make the features that identify a {t} clearer (their size, \
+        "\nRevise the design so that a viewer recognises {a} at first sight: change what made \
+them think of something else, make the features that identify {a} clearer (their size, \
 proportions, placement and colour), and keep the parts that already read well; you may add, \
 remove or move blocks. The revision is checked as before: every block must rest on the table or \
 on earlier blocks under it, with its centre well inside its support, and stand at every step of \
@@ -573,10 +573,34 @@ pub fn answer_again(what: &str) -> String {
 pub fn compare(target: &str) -> String {
     format!(
         "{}\nTwo block structures were built to look like \"{target}\". Image 1 is design A and \
-image 2 is design B. Which one looks more like a {target}? Judge only the resemblance. Answer in \
+image 2 is design B. Which one looks more like {}? Judge only the resemblance. Answer in \
 JSON: {{\"better\": \"A\" or \"B\", \"reason\": \"...\"}}",
-        Stage::Compare.heading()
+        Stage::Compare.heading(),
+        with_article(target)
     )
+}
+
+/// "a giraffe", "an elephant" (a relayed model flagged "a elephant"); a phrase that
+/// already starts with an article or a capital (a name) is left as it is.
+pub fn with_article(target: &str) -> String {
+    let t = target.trim();
+    let first = t.split_whitespace().next().unwrap_or("").to_lowercase();
+    if ["a", "an", "the"].contains(&first.as_str())
+        || t.chars().next().is_some_and(char::is_uppercase)
+    {
+        return t.to_owned();
+    }
+    let vowel = t
+        .chars()
+        .next()
+        .is_some_and(|c| "aeiouAEIOU".contains(c));
+    format!("{} {t}", if vowel { "an" } else { "a" })
+}
+
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
 }
 
 #[cfg(test)]
@@ -769,6 +793,15 @@ placed."
             ..look_facts()
         });
         assert!(missing.contains("A giraffe was not among them."));
+    }
+
+    #[test]
+    fn targets_get_their_article() {
+        assert_eq!(with_article("giraffe"), "a giraffe");
+        assert_eq!(with_article("elephant"), "an elephant");
+        assert_eq!(with_article("the Eiffel Tower"), "the Eiffel Tower");
+        assert_eq!(with_article("Eiffel Tower"), "Eiffel Tower");
+        assert!(compare("elephant").contains("Which one looks more like an elephant?"));
     }
 
     #[test]
