@@ -18,6 +18,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("out_png")
 ap.add_argument("runs", nargs="+", help="OBJECT=LOOK_RUN:NOLOOK_RUN")
 ap.add_argument("--judge-dirs")
+ap.add_argument("--json-out", help="also write the figures as JSON")
 ap.add_argument("--objects", default=os.path.join(os.path.dirname(__file__), "..", "data", "objects.json"))
 a = ap.parse_args()
 
@@ -28,6 +29,7 @@ def first_hit(rating):
     return bool(rating) and rating.get("target_rank") == 1
 
 rows, counts = [], {"nolook": 0, "look": 0}
+record = {"objects": [], "candidates": []}
 print("| object | candidate | blind first guesses before | rounds | after | kept | requests |")
 print("|---|---|---|---|---|---|---|")
 for spec in a.runs:
@@ -39,6 +41,10 @@ for spec in a.runs:
         before = look[0]["guesses_before"] if look else (c.get("rating") or {}).get("guesses", [])
         after = (c.get("rating") or {}).get("guesses", [])
         kept = sum(1 for l in look if l["revision_kept"])
+        record["candidates"].append({"object": obj, "candidate": c["index"], "guesses_before": before[:3],
+                                     "look_rounds": len(look), "revisions_kept": kept,
+                                     "guesses_after": after[:3], "requests": c["stats"]["calls"],
+                                     "why": [l["why"] for l in look]})
         print(f"| {obj} | {c['index']} | {', '.join(before[:3])} | {len(look)} | "
               f"{', '.join(after[:3]) if look else '(no round)'} | {kept} | {c['stats']['calls']} |")
     best = {}
@@ -48,6 +54,10 @@ for spec in a.runs:
         counts[cond] += first_hit(c.get("rating"))
         best[cond] = (os.path.join(run, "candidates", str(b)), c.get("rating") or {})
     rows.append((obj, best, rl["totals"]["calls"], rn["totals"]["calls"]))
+    record["objects"].append({"object": obj, "look_run": look_run,
+                              "first_guess_hit_without": first_hit(best["nolook"][1]),
+                              "first_guess_hit_with": first_hit(best["look"][1]),
+                              "requests_without": rn["totals"]["calls"], "requests_with": rl["totals"]["calls"]})
 print()
 n = len(rows)
 print(f"final designs whose blind first guess names the target: without look and revise {counts['nolook']}/{n}, "
@@ -73,6 +83,9 @@ for i, (obj, best, _, _) in enumerate(rows):
         guess = ", ".join(rating.get("guesses", [])[:2])
         d.text((2 * j * tile + 8, y + tile + 4), f"{obj}: blind guesses {guess}", fill="black")
 img.save(a.out_png)
+if a.json_out:
+    record["final_first_guess_hits"] = {"without": counts["nolook"], "with": counts["look"], "of": n}
+    json.dump(record, open(a.json_out, "w"), indent=1)
 print(f"wrote {a.out_png}")
 
 if a.judge_dirs:
