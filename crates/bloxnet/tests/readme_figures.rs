@@ -54,3 +54,37 @@ fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
     );
     assert!(readme.contains(&range), "README lacks {range}");
 }
+
+/// Phase I look and revise, measured through the relay (docs/phase1.md): the
+/// README's counts and Top-1 figures are the recorded measurement's.
+#[test]
+fn look_and_revise_figures_match_their_measurement() {
+    let m: Value =
+        serde_json::from_str(&read("docs/measurements/look-and-revise.json")).unwrap();
+    let (mut with, mut without, mut of) = (0, 0, 0);
+    for set in m["sets"].as_object().unwrap().values() {
+        let h = &set["final_first_guess_hits"];
+        with += h["with"].as_u64().unwrap();
+        without += h["without"].as_u64().unwrap();
+        of += h["of"].as_u64().unwrap();
+    }
+    let readme = read("README.md").replace("\n  ", " ");
+    let counts = format!(
+        "the target for {with} of {of} with it, {without} of {of} without"
+    );
+    assert!(readme.contains(&counts), "README lacks {counts:?}");
+    let j = &m["blind_judges"];
+    let top1 = format!(
+        "Top-1 at N=20: {} with, {} without",
+        pct0(&j["with_look_and_revise"]["n20_top1_pct"]),
+        pct(&j["without"]["n20_top1_pct"])
+    );
+    assert!(readme.contains(&top1), "README lacks {top1:?}");
+    let doc = read("docs/phase1.md");
+    assert!(doc.contains(&format!("{} %", j["without"]["n20_top1_pct"])));
+}
+
+/// A whole percentage as the README writes it ("100 %").
+fn pct0(v: &Value) -> String {
+    format!("{:.0} %", v.as_f64().expect("a number"))
+}
