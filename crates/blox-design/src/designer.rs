@@ -34,7 +34,7 @@ use blox_equilibrium::{
     EquilibriumOptions, FEEDBACK_MARGIN, LimitMode, MarginScope, Robustness, check_equilibrium,
     margin_feedback_with,
 };
-use blox_render::{Style, View};
+use blox_render::{RenderError, Style, View};
 use blox_sim::BlockPose;
 use blox_vlm::{Message, Transcript, Vlm, VlmError};
 use futures::future::BoxFuture;
@@ -471,8 +471,8 @@ impl CandidateRun<'_> {
         // red; for an unstable design also the failed prefix after simulation.
         let blocks = checked.design.blocks.clone();
         let size = cfg.image_size;
-        let rendered =
-            crate::views::cpu(move || -> Result<Vec<(&'static str, Vec<u8>)>, String> {
+        let rendered = crate::views::cpu(
+            move || -> Result<Vec<(&'static str, Vec<u8>)>, RenderError> {
                 let style = Style::Highlight(highlight);
                 let mut images = vec![
                     ("x", render_view(&blocks, &style, View::X, size)?),
@@ -485,8 +485,9 @@ impl CandidateRun<'_> {
                     ));
                 }
                 Ok(images)
-            })
-            .await;
+            },
+        )
+        .await;
         let images = match rendered {
             Ok(i) => i,
             Err(e) => {

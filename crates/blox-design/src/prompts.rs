@@ -590,10 +590,7 @@ pub fn with_article(target: &str) -> String {
     {
         return t.to_owned();
     }
-    let vowel = t
-        .chars()
-        .next()
-        .is_some_and(|c| "aeiouAEIOU".contains(c));
+    let vowel = t.chars().next().is_some_and(|c| "aeiouAEIOU".contains(c));
     format!("{} {t}", if vowel { "an" } else { "a" })
 }
 

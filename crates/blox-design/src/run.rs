@@ -865,11 +865,15 @@ async fn judge_design(
         Some(r) => r,
         None => {
             let b = checked.design.blocks.clone();
-            crate::views::cpu(move || render_view(&b, &Style::Design, View::Iso, size)).await
+            crate::views::cpu(move || render_view(&b, &Style::Design, View::Iso, size))
+                .await
+                .map_err(|e| e.to_string())
         }
     };
     let b = checked.design.blocks.clone();
-    let front = crate::views::cpu(move || render_view(&b, &Style::Design, View::Y, size)).await;
+    let front = crate::views::cpu(move || render_view(&b, &Style::Design, View::Y, size))
+        .await
+        .map_err(|e| e.to_string());
     let rating = match &iso {
         Ok(png) => {
             progress.candidate(k, &format!("{tag}rating"));

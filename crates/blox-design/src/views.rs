@@ -7,8 +7,8 @@
 use blox_core::{Block, Design};
 use blox_equilibrium::{RobustOptions, Robustness, check_robust};
 use blox_render::{
-    Frame, Ground, HIGHLIGHT_RED, HIGHLIGHT_WHITE, OrthoOptions, Primitive, Scene, Style, View,
-    render_ortho, scene_from_blocks,
+    Frame, Ground, HIGHLIGHT_RED, HIGHLIGHT_WHITE, OrthoOptions, Primitive, RenderError, Scene,
+    Style, View, render_ortho, scene_from_blocks,
 };
 use blox_sim::{
     BlockPose, PhysicsParams, StabilityReport, check_prefixes, drop_design, simulate_blocks,
@@ -48,11 +48,9 @@ pub fn render_view(
     style: &Style,
     view: View,
     size: u32,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, RenderError> {
     let scene = scene_from_blocks(blocks, style);
-    render_ortho(&scene, &OrthoOptions::new(view, size))
-        .map(|f| png_bytes(&f))
-        .map_err(|e| e.to_string())
+    render_ortho(&scene, &OrthoOptions::new(view, size)).map(|f| png_bytes(&f))
 }
 
 /// Iso view of the blocks where they ended after simulation. With `highlight`, that
@@ -62,7 +60,7 @@ pub fn render_after(
     highlight: Option<usize>,
     params: &PhysicsParams,
     size: u32,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, RenderError> {
     let poses: Vec<BlockPose> = simulate_blocks(blocks, params)
         .iter()
         .map(|m| m.final_pose)
@@ -76,7 +74,7 @@ pub fn render_poses(
     poses: &[BlockPose],
     highlight: Option<usize>,
     size: u32,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, RenderError> {
     let prims: Vec<Primitive> = blocks
         .iter()
         .zip(poses)
@@ -94,9 +92,7 @@ pub fn render_poses(
         })
         .collect();
     let scene = Scene::new(prims, Some(Ground::default()));
-    render_ortho(&scene, &OrthoOptions::new(View::Iso, size))
-        .map(|f| png_bytes(&f))
-        .map_err(|e| e.to_string())
+    render_ortho(&scene, &OrthoOptions::new(View::Iso, size)).map(|f| png_bytes(&f))
 }
 
 /// A design dropped into place and checked at every prefix.
@@ -219,12 +215,9 @@ pub fn judge_robustness(c: &mut Checked, params: &PhysicsParams, opts: &RobustOp
 /// candidate needs both before its rating call).
 pub fn check_and_render(design: &Design, params: &PhysicsParams, size: u32) -> Checked {
     let mut c = check_design(design, params);
-    c.iso_png = Some(render_view(
-        &c.design.blocks,
-        &Style::Design,
-        View::Iso,
-        size,
-    ));
+    c.iso_png = Some(
+        render_view(&c.design.blocks, &Style::Design, View::Iso, size).map_err(|e| e.to_string()),
+    );
     c
 }
 

@@ -620,7 +620,7 @@ async fn run_object(
     if matches!(opts.source, DesignSource::Offline { .. })
         && let Err(e) = copy_best_pictures(&folder_path, best.candidate)
     {
-        return fail(e, vec![], http);
+        return fail(e.to_string(), vec![], http);
     }
     let marker = DoneMarker {
         format: DONE_FORMAT.into(),

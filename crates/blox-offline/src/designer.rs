@@ -380,7 +380,10 @@ impl Judge for OfflineJudge {
 
 /// The offline pictures of the chosen candidate, copied into the run folder's
 /// `best/` beside the design: the overlay, the front view, the silhouette.
-pub fn copy_best_pictures(run_folder: &std::path::Path, candidate: usize) -> Result<(), String> {
+pub fn copy_best_pictures(
+    run_folder: &std::path::Path,
+    candidate: usize,
+) -> Result<(), crate::OfflineError> {
     let cdir = run_folder.join("candidates").join(candidate.to_string());
     for (from, to) in [
         ("overlay.png", "overlay.png"),
@@ -389,8 +392,11 @@ pub fn copy_best_pictures(run_folder: &std::path::Path, candidate: usize) -> Res
     ] {
         if cdir.join(from).exists() {
             let dest = run_folder.join("best").join(to);
-            std::fs::copy(cdir.join(from), &dest)
-                .map_err(|e| format!("cannot write {}: {e}", dest.display()))?;
+            std::fs::copy(cdir.join(from), &dest).map_err(|source| crate::OfflineError::Io {
+                action: "write",
+                path: dest.clone(),
+                source,
+            })?;
         }
     }
     Ok(())

@@ -66,28 +66,4 @@ pub enum OfflineError {
         #[source]
         source: FitError,
     },
-    /// A colour that is not `#RRGGBB`.
-    #[error("colour {0:?} is not a hex colour (allowed: \"#RRGGBB\", e.g. \"#1c1c1c\")")]
-    BadColour(String),
-    /// An object's `"colors"` is not a list of regions.
-    #[error(
-        "colors: {0} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})"
-    )]
-    ColorsShape(#[source] serde_json::Error),
-    /// An object's colour regions, each problem naming the entry and field.
-    #[error("{}", .0.join("; "))]
-    BadColors(Vec<String>),
-    /// The objects list (objects.json) is not JSON.
-    #[error("objects.json: {0}")]
-    ObjectsJson(#[source] serde_json::Error),
-    /// The objects list is JSON of the wrong shape; `what` says how.
-    #[error("objects.json: {0}")]
-    ObjectsShape(&'static str),
-    /// One object of the list (by name) has bad colours.
-    #[error("objects.json: {name:?}: {source}")]
-    Object {
-        name: String,
-        #[source]
-        source: Box<OfflineError>,
-    },
 }

@@ -59,8 +59,7 @@ fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
 /// README's counts and Top-1 figures are the recorded measurement's.
 #[test]
 fn look_and_revise_figures_match_their_measurement() {
-    let m: Value =
-        serde_json::from_str(&read("docs/measurements/look-and-revise.json")).unwrap();
+    let m: Value = serde_json::from_str(&read("docs/measurements/look-and-revise.json")).unwrap();
     let (mut with, mut without, mut of) = (0, 0, 0);
     for set in m["sets"].as_object().unwrap().values() {
         let h = &set["final_first_guess_hits"];
@@ -69,9 +68,7 @@ fn look_and_revise_figures_match_their_measurement() {
         of += h["of"].as_u64().unwrap();
     }
     let readme = read("README.md").replace("\n  ", " ");
-    let counts = format!(
-        "the target for {with} of {of} with it, {without} of {of} without"
-    );
+    let counts = format!("the target for {with} of {of} with it, {without} of {of} without");
     assert!(readme.contains(&counts), "README lacks {counts:?}");
     let j = &m["blind_judges"];
     let top1 = format!(

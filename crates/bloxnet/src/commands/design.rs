@@ -259,7 +259,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
     // best/ gets the offline pictures too: the overlay, the front view, the silhouette.
     let mut iou = None;
     if let Some(b) = &report.best {
-        copy_best_pictures(&args.out, b.candidate).map_err(CliError::Usage)?;
+        copy_best_pictures(&args.out, b.candidate).map_err(|e| CliError::Run(e.to_string()))?;
         iou = front_view_iou(&report, b.candidate);
     }
     if args.json {
