@@ -77,25 +77,21 @@ fn main() {
         }
         let row = acceptance::measure(f, &rp, &tp, &physics, !no_redesign);
         let b = &row.before;
+        // The design and its robustness as designed, then (redesigned) the rest.
+        print!(
+            "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1}",
+            row.name,
+            row.blocks,
+            row.stable,
+            b.placed_correct_pct,
+            b.end_state_pct,
+            b.completion_pct,
+        );
         match &row.after {
-            None => println!(
-                "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1}",
-                row.name,
-                row.blocks,
-                row.stable,
-                b.placed_correct_pct,
-                b.end_state_pct,
-                b.completion_pct,
-            ),
+            None => println!(),
             Some((a, r, secs)) => {
                 println!(
-                    "{:<28} {:>3} {:>6} | {:>6.1} {:>6.1} {:>6.1} | {:>6.1} {:>6.1} {:>6.1} | {:>5} {:>6.2} {:>6.2} {:>6} {:>6.2}",
-                    row.name,
-                    row.blocks,
-                    row.stable,
-                    b.placed_correct_pct,
-                    b.end_state_pct,
-                    b.completion_pct,
+                    " | {:>6.1} {:>6.1} {:>6.1} | {:>5} {:>6.2} {:>6.2} {:>6} {:>6.2}",
                     a.placed_correct_pct,
                     a.end_state_pct,
                     a.completion_pct,
