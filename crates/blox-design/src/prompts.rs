@@ -792,6 +792,34 @@ placed."
         assert!(missing.contains("A giraffe was not among them."));
     }
 
+    /// The staged prompts' key sentences: what each step asks for and the rules it
+    /// states (the rest may be reworded freely).
+    #[test]
+    fn the_stage_prompts_state_their_rules() {
+        let plan = plan("{\"set\": 1}");
+        for needle in [
+            "```json\n{\"set\": 1}\n```",
+            "never use more blocks of a kind than exist",
+            "a cuboid's three dimensions may be written in any order",
+            "cylinders always stand upright",
+            "a block resting on two supports needs both to reach the same height",
+        ] {
+            assert!(plan.contains(needle), "plan: {needle:?}");
+        }
+        assert!(order().contains("A block can only rest on blocks that come before it."));
+        let positions = positions();
+        assert!(positions.contains("a block meant to sit on others must overlap them from above"));
+        assert!(positions.ends_with(design_format()));
+        assert!(design_format().contains("Do not give z: it comes from the drop."));
+        let repair = repair("- block 1: too big");
+        assert!(repair.contains("could not be used as a design:\n- block 1: too big\n"));
+        assert!(repair.ends_with(design_format()));
+        let compare = compare("giraffe");
+        assert!(compare.contains("Image 1 is design A and image 2 is design B."));
+        assert!(compare.contains("Judge only the resemblance."));
+        assert!(rate_score("giraffe").contains("5 = unmistakable"));
+    }
+
     #[test]
     fn targets_get_their_article() {
         assert_eq!(with_article("giraffe"), "a giraffe");
