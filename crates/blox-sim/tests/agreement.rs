@@ -185,8 +185,23 @@ fn agrees_with_the_paper_simulator() {
         "resting z within 0.5 mm for 98% of blocks"
     );
     assert!(z_max <= 2.0, "resting z within 2 mm for every block");
-    assert!(
-        clear_agree as f64 >= 0.99 * clear as f64,
-        "99% agreement on clear prefixes"
+    assert_eq!(
+        clear_agree, clear,
+        "every clear prefix agrees, as the README says"
     );
+    // The README prints these very counts.
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"),
+    )
+    .expect("README.md");
+    let readme = readme.replace("\n  ", " ");
+    for published in [
+        format!("resting heights: {z_half}/{z_total} blocks within 0.5 mm"),
+        format!("**{clear_agree}/{clear} agree**"),
+        format!(
+            "on the {marg} knife-edge prefixes where PyBullet itself flips between variants, {marg_agree} agree"
+        ),
+    ] {
+        assert!(readme.contains(&published), "README lacks {published:?}");
+    }
 }
