@@ -46,10 +46,33 @@ use std::time::Instant;
 /// Why a run could not be carried out (as opposed to candidates failing).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// The output folder given cannot hold a run (not a folder; a folder of other
+    /// files): the user's choice.
     #[error("{0}")]
     Folder(String),
     #[error("bad settings: {0}")]
     Config(String),
+    /// Reading, writing or clearing the run folder failed.
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// "read", "write", "create", "clear".
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl RunError {
+    /// The error of `action` on `path`, for `map_err`.
+    fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> RunError {
+        let path = path.to_path_buf();
+        move |source| RunError::Io {
+            action,
+            path,
+            source,
+        }
+    }
 }
 
 /// The output folder of a run.
@@ -82,7 +105,7 @@ impl RunFolder {
                 )));
             }
             let mut entries = std::fs::read_dir(root)
-                .map_err(|e| err(format!("cannot read {}: {e}", root.display())))?
+                .map_err(RunError::io("read", root))?
                 .filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
                 .collect::<Vec<_>>();
@@ -103,13 +126,12 @@ impl RunFolder {
                     } else {
                         Ok(())
                     };
-                    r.map_err(|x| err(format!("cannot clear {}: {x}", p.display())))?;
+                    r.map_err(RunError::io("clear", &p))?;
                 }
             }
         }
         for d in ["candidates", "best", "knockout"] {
-            std::fs::create_dir_all(root.join(d))
-                .map_err(|e| err(format!("cannot create {}: {e}", root.join(d).display())))?;
+            std::fs::create_dir_all(root.join(d)).map_err(RunError::io("create", &root.join(d)))?;
         }
         Ok(RunFolder {
             root: root.to_path_buf(),
@@ -126,8 +148,7 @@ impl RunFolder {
     /// Writes a file whole (temporary file, then rename).
     pub fn write(&self, path: &Path, bytes: &[u8]) -> Result<(), RunError> {
         if let Some(p) = path.parent() {
-            std::fs::create_dir_all(p)
-                .map_err(|e| RunError::Folder(format!("cannot create {}: {e}", p.display())))?;
+            std::fs::create_dir_all(p).map_err(RunError::io("create", p))?;
         }
         static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
         let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -138,7 +159,7 @@ impl RunFolder {
         let tmp = path.with_file_name(format!(".{name}.{}.{n}.partial", std::process::id()));
         std::fs::write(&tmp, bytes)
             .and_then(|_| std::fs::rename(&tmp, path))
-            .map_err(|e| RunError::Folder(format!("cannot write {}: {e}", path.display())))
+            .map_err(RunError::io("write", path))
     }
 
     fn write_json(&self, path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {
@@ -295,7 +316,7 @@ pub async fn run_design(setup: RunSetup, folder: RunFolder) -> Result<RunReport,
     }));
     if !kt.entries.is_empty() {
         kt.write_markdown(&kdir, "transcript.md", "Knockout comparisons", &known)
-            .map_err(|e| RunError::Folder(format!("cannot write {}: {e}", kdir.display())))?;
+            .map_err(RunError::io("write", &kdir))?;
     }
     let best = match &selection {
         Some(sel) => {
@@ -912,10 +933,9 @@ fn write_transcript(
     known: &HashMap<String, String>,
     files: &mut Vec<String>,
 ) -> Result<(), RunError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| RunError::Folder(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(dir).map_err(RunError::io("create", dir))?;
     t.write_markdown(dir, "transcript.md", &format!("Candidate {k}"), known)
-        .map_err(|e| RunError::Folder(format!("cannot write {}: {e}", dir.display())))?;
+        .map_err(RunError::io("write", dir))?;
     files.push("transcript.md".into());
     Ok(())
 }

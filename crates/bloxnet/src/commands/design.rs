@@ -124,7 +124,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
         return Err(CliError::Usage(problems.join("; ")));
     }
     let client = args.vlm.client(args.seed, &args.out)?;
-    let folder = RunFolder::prepare(&args.out).map_err(|e| CliError::Usage(e.to_string()))?;
+    let folder = RunFolder::prepare(&args.out).map_err(run_error)?;
     let Client {
         vlm,
         cache,
@@ -146,9 +146,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
         http: Some(http_stats),
     };
     let rt = runtime()?;
-    let report = rt
-        .block_on(run_design(setup, folder))
-        .map_err(|e| CliError::Usage(e.to_string()))?;
+    let report = rt.block_on(run_design(setup, folder)).map_err(run_error)?;
     let out = args.out.display();
     if args.json {
         println!(
@@ -215,7 +213,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
     let resolved = lib
         .resolve(&config.target)
         .map_err(|e| CliError::Usage(e.message))?;
-    let folder = RunFolder::prepare(&args.out).map_err(|e| CliError::Usage(e.to_string()))?;
+    let folder = RunFolder::prepare(&args.out).map_err(run_error)?;
     let source = match &resolved.target {
         blox_offline::Target::Text(t) => format!("block font {t:?}"),
         blox_offline::Target::Icons(i) => format!(
@@ -252,9 +250,7 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
         http: None,
     };
     let rt = runtime()?;
-    let report = rt
-        .block_on(run_design(setup, folder))
-        .map_err(|e| CliError::Usage(e.to_string()))?;
+    let report = rt.block_on(run_design(setup, folder)).map_err(run_error)?;
     let out = args.out.display();
     // best/ gets the offline pictures too: the overlay, the front view, the silhouette.
     let mut iou = None;
@@ -297,6 +293,15 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
             Ok(1)
         }
         Some(_) => Ok(0),
+    }
+}
+
+/// A run that could not be carried out: the folder's I/O could not run (exit 3);
+/// an unusable folder or settings are the user's to fix (exit 2).
+fn run_error(e: blox_design::RunError) -> CliError {
+    match e {
+        blox_design::RunError::Io { .. } => CliError::Run(e.to_string()),
+        _ => CliError::Usage(e.to_string()),
     }
 }
 
