@@ -819,6 +819,13 @@ pub fn yaw_turn(shape: Shape, ext: DVec3, cur: &DMat3, want: &DMat3) -> f64 {
 
 /// Plans the assembly of `design` (dropped: z set; `assignments` from
 /// `match_inventory`) from the blocks in `scene`.
+///
+/// The stages, in order: read the tray ([`tray_blocks`]), check the build order
+/// ([`build_order`]), give each design block a tray block ([`assign_blocks`]),
+/// re-orient the blocks that lie wrong ([`Builder::reorient_blocks`]), pick and
+/// place each block ([`Builder::assemble_block`]), optionally reset the workcell
+/// ([`Builder::reset_workcell`]), and describe the blocks for the plan
+/// ([`plan_blocks`]).
 pub fn plan_assembly(
     design: &Design,
     assignments: &[Assignment],
@@ -833,7 +840,67 @@ pub fn plan_assembly(
         face_length: w.bracket.face_length_mm / MM_PER_M,
         support_margin: 0.005,
     };
-    // Physical blocks: everything on the tray.
+    let blocks = tray_blocks(scene, set)?;
+    let targets = design_targets(design, assignments, w);
+    let order = build_order(opts.order.as_deref(), design.blocks.len())?;
+    let chosen = assign_blocks(
+        design,
+        assignments,
+        &blocks,
+        &targets,
+        &lim,
+        opts.reorient_penalty_m,
+    )?;
+    let start = opts.start_joints.unwrap_or_else(|| w.home());
+    let mut bld = Builder {
+        w,
+        ur,
+        q: start,
+        tcp: w.tcp_of(&start),
+        blocks,
+        held: None,
+        steps: Vec::new(),
+        provisional: false,
+    };
+    bld.begin(
+        StepKind::Home,
+        None,
+        "Move to the home configuration".into(),
+    );
+    bld.movej_joints("home", w.home());
+    let any = bld.reorient_blocks(design, &chosen)?;
+    for &i in &order {
+        bld.assemble_block(design, i, chosen.block[i], targets[i])?;
+    }
+    bld.begin(
+        StepKind::Home,
+        None,
+        "Return to the home configuration".into(),
+    );
+    bld.movej_joints("home", w.home());
+    if opts.reset {
+        bld.reset_workcell()?;
+    }
+    let blocks_out = plan_blocks(design, set, scene, &chosen, &targets, &bld.blocks);
+    let mut notes = scene.notes.clone();
+    if any {
+        notes.push("steps after the capture are provisional: re-perceive and re-plan them".into());
+    }
+    Ok(Plan {
+        format: PLAN_FORMAT.into(),
+        design_name: design.name.clone(),
+        workcell: w.clone(),
+        start_joints_deg: to_deg(&start),
+        blocks: blocks_out,
+        steps: bld.steps,
+        notes,
+    })
+}
+
+/// Stage 1: the physical blocks, everything on the tray, with the shape and
+/// extents of their type. A scene block of a type the set lacks is an error, since
+/// the planner cannot know its size.
+fn tray_blocks(scene: &Scene, set: &BlockSet) -> Result<Vec<Phys>, PlanError> {
     let mut blocks: Vec<Phys> = Vec::with_capacity(scene.blocks.len());
     for s in &scene.blocks {
         let t = set.get(&s.type_name).ok_or_else(|| {
@@ -850,32 +917,61 @@ pub fn plan_assembly(
             center: s.center(),
         });
     }
-    let targets = design_targets(design, assignments, w);
-    // Assignment per type: travel plus a penalty per bracket step.
-    let n = design.blocks.len();
-    let order: Vec<usize> = match &opts.order {
-        None => (0..n).collect(),
-        Some(o) => {
-            let mut seen = vec![false; n];
-            for &i in o {
-                if i >= n || std::mem::replace(&mut seen[i], true) {
-                    return Err(err(
-                        "the build order",
-                        format!(
-                            "{o:?} is not an order of the design's {n} blocks (each index 0..{n} once)"
-                        ),
-                    ));
-                }
-            }
-            if o.len() != n {
-                return Err(err(
-                    "the build order",
-                    format!("{} indices for a design of {n} blocks", o.len()),
-                ));
-            }
-            o.clone()
-        }
+    Ok(blocks)
+}
+
+/// Stage 2: the build order as design indices. `None` is the design's own order;
+/// a given order must name each of the `n` design blocks exactly once, or some
+/// block would be built twice or never.
+fn build_order(order: Option<&[usize]>, n: usize) -> Result<Vec<usize>, PlanError> {
+    let Some(o) = order else {
+        return Ok((0..n).collect());
     };
+    let mut seen = vec![false; n];
+    for &i in o {
+        if i >= n || std::mem::replace(&mut seen[i], true) {
+            return Err(err(
+                "the build order",
+                format!(
+                    "{o:?} is not an order of the design's {n} blocks (each index 0..{n} once)"
+                ),
+            ));
+        }
+    }
+    if o.len() != n {
+        return Err(err(
+            "the build order",
+            format!("{} indices for a design of {n} blocks", o.len()),
+        ));
+    }
+    Ok(o.to_vec())
+}
+
+/// Which tray block builds which design block, and how it gets re-oriented.
+#[derive(Clone, Debug)]
+struct BlockChoice {
+    /// Per design block: the index of its tray block.
+    block: Vec<usize>,
+    /// Per design block: the bracket steps that turn its tray block to the
+    /// design's up axis (empty when it already lies right).
+    chain: Vec<Vec<BracketStep>>,
+}
+
+/// Stage 3: the assignment. Per block type, each design block gets a distinct
+/// tray block of that type, minimising travel plus `reorient_penalty_m` per
+/// bracket step (Hungarian method), so that a block already lying right wins over
+/// a slightly closer one that needs the bracket. Too few tray blocks of a type is
+/// an error with `missing_blocks` set (perception may have missed them); a chosen
+/// block that cannot be re-oriented at all is an error naming the design block.
+fn assign_blocks(
+    design: &Design,
+    assignments: &[Assignment],
+    blocks: &[Phys],
+    targets: &[(DMat3, DVec3)],
+    lim: &BracketLimits,
+    reorient_penalty_m: f64,
+) -> Result<BlockChoice, PlanError> {
+    let n = design.blocks.len();
     let mut chosen: Vec<usize> = vec![usize::MAX; n];
     let mut chains: Vec<Vec<BracketStep>> = vec![Vec::new(); n];
     let mut types: Vec<&str> = assignments.iter().map(|a| a.type_name.as_str()).collect();
@@ -910,10 +1006,12 @@ pub fn plan_assembly(
             for (ci, &j) in cols.iter().enumerate() {
                 let bj = &blocks[j];
                 let goal = assignments[i].up_axis;
-                let c = plan_reorientation(bj.shape, bj.ext, up_of(&bj.rot), goal, None, &lim);
+                let c = plan_reorientation(bj.shape, bj.ext, up_of(&bj.rot), goal, None, lim);
                 let travel = (bj.center - targets[i].1).length();
+                // A block that cannot be turned right is only chosen when there is
+                // no other; it is then reported below.
                 cost[ri][ci] = match &c {
-                    Ok(ch) => travel + opts.reorient_penalty_m * ch.len() as f64,
+                    Ok(ch) => travel + reorient_penalty_m * ch.len() as f64,
                     Err(_) => 1e6 + travel,
                 };
                 chain_of[ri][ci] = Some(c);
@@ -934,57 +1032,101 @@ pub fn plan_assembly(
             }
         }
     }
-    let start = opts.start_joints.unwrap_or_else(|| w.home());
-    let mut bld = Builder {
-        w,
-        ur,
-        q: start,
-        tcp: w.tcp_of(&start),
-        blocks,
-        held: None,
-        steps: Vec::new(),
-        provisional: false,
-    };
-    bld.begin(
-        StepKind::Home,
-        None,
-        "Move to the home configuration".into(),
-    );
-    bld.movej_joints("home", w.home());
-    // Re-orientation cycles, then one capture.
-    let mut any = false;
-    for i in 0..n {
-        let b = chosen[i];
-        let total = chains[i].len();
-        for (k, step) in chains[i].clone().iter().enumerate() {
-            let label = format!(
-                "{}/{total} for design block {:?} ({} up to {} up)",
-                k + 1,
-                design.blocks[i].name,
-                step.from.axis.as_str(),
-                step.to.axis.as_str()
-            );
-            bld.bracket_cycle(b, step, &label)?;
-            any = true;
+    Ok(BlockChoice {
+        block: chosen,
+        chain: chains,
+    })
+}
+
+/// Stage 7: the plan's description of every tray block: where it starts, which
+/// design block it builds (if any), where it ends (`placed`: the block poses at
+/// the end of the steps) and how many bracket steps it goes through.
+fn plan_blocks(
+    design: &Design,
+    set: &BlockSet,
+    scene: &Scene,
+    chosen: &BlockChoice,
+    targets: &[(DMat3, DVec3)],
+    placed: &[Phys],
+) -> Vec<PlanBlock> {
+    scene
+        .blocks
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let t = set.get(&s.type_name).expect("checked");
+            let di = chosen.block.iter().position(|&c| c == j);
+            PlanBlock {
+                index: j,
+                scene_id: s.id,
+                type_name: s.type_name.clone(),
+                shape: t.shape,
+                extents_mm: (type_extents(t) * MM_PER_M).to_array(),
+                start: Pose::new(s.rotation(), s.center()).to_spec(),
+                design_index: di,
+                design_name: di.map(|i| design.blocks[i].name.clone()),
+                target: di.map(|i| Pose::new(placed[j].rot, targets[i].1).to_spec()),
+                reorient_steps: di.map(|i| chosen.chain[i].len()).unwrap_or(0),
+            }
+        })
+        .collect()
+}
+
+impl Builder<'_> {
+    /// Stage 4: the re-orientation. Runs the bracket cycles of every design block
+    /// (in design order), then, if there were any, one capture: the blocks put back
+    /// on the tray land only roughly where predicted, so every later step is
+    /// marked provisional for the executor to re-perceive and re-plan. Returns
+    /// whether any cycle ran.
+    fn reorient_blocks(
+        &mut self,
+        design: &Design,
+        chosen: &BlockChoice,
+    ) -> Result<bool, PlanError> {
+        let mut any = false;
+        for (i, chain) in chosen.chain.iter().enumerate() {
+            let b = chosen.block[i];
+            let total = chain.len();
+            for (k, step) in chain.iter().enumerate() {
+                let label = format!(
+                    "{}/{total} for design block {:?} ({} up to {} up)",
+                    k + 1,
+                    design.blocks[i].name,
+                    step.from.axis.as_str(),
+                    step.to.axis.as_str()
+                );
+                self.bracket_cycle(b, step, &label)?;
+                any = true;
+            }
         }
+        if any {
+            self.begin(
+                StepKind::Perceive,
+                None,
+                "Move to the capture pose and take a new top-down image of the tray; the steps below use the predicted poses and are re-planned from the new detections".into(),
+            );
+            self.movej("capture pose", self.w.capture_tcp())?;
+            self.push(Op::Capture {
+                label: "after re-orientation".into(),
+            });
+            self.provisional = true;
+        }
+        Ok(any)
     }
-    if any {
-        bld.begin(
-            StepKind::Perceive,
-            None,
-            "Move to the capture pose and take a new top-down image of the tray; the steps below use the predicted poses and are re-planned from the new detections".into(),
-        );
-        bld.movej("capture pose", w.capture_tcp())?;
-        bld.push(Op::Capture {
-            label: "after re-orientation".into(),
-        });
-        bld.provisional = true;
-    }
-    // Assembly in the build order.
-    for &i in &order {
-        let b = chosen[i];
-        let (want_rot0, center) = targets[i];
-        let blk = bld.blocks[b].clone();
+
+    /// Stage 5, for one design block `i` built from tray block `b`: pick it by its
+    /// top face, carry it, turn it by the smallest yaw its symmetry allows, and put
+    /// it down at `target` (design rotation and centre).
+    fn assemble_block(
+        &mut self,
+        design: &Design,
+        i: usize,
+        b: usize,
+        target: (DMat3, DVec3),
+    ) -> Result<(), PlanError> {
+        let w = self.w;
+        let (want_rot0, center) = target;
+        let blk = self.blocks[b].clone();
         // The design's rotation, re-expressed with the block's actual up axis when
         // axes of equal extent allow it (a cube, a square post).
         let d = &design.blocks[i];
@@ -1013,9 +1155,9 @@ pub fn plan_assembly(
             tool_down(yaw_pick + turn),
             center + DVec3::Z * blk.half_vertical(),
         );
-        let extra = bld.best_yaw_offset(period, Some((&pick_tcp, b)), Some((&place_tcp, b)));
+        let extra = self.best_yaw_offset(period, Some((&pick_tcp, b)), Some((&place_tcp, b)));
         let yaw_pick = crate::math::wrap_pi(yaw_pick + extra);
-        bld.pick(
+        self.pick(
             b,
             yaw_pick,
             format!(
@@ -1029,7 +1171,7 @@ pub fn plan_assembly(
             ),
         )?;
         let yaw_place = yaw_pick + turn;
-        let placed = bld.put_down(
+        let placed = self.put_down(
             StepKind::Place,
             center,
             yaw_place,
@@ -1047,15 +1189,15 @@ pub fn plan_assembly(
         )?;
         // The placed block must sit as designed (same space occupied).
         debug_assert!((placed.pos - center).length() < 1e-9);
+        Ok(())
     }
-    bld.begin(
-        StepKind::Home,
-        None,
-        "Return to the home configuration".into(),
-    );
-    bld.movej_joints("home", w.home());
-    if opts.reset {
-        bld.begin(
+
+    /// Stage 6 (optional): the reset. Captures the end state for the record, then
+    /// presses the tilt plate's lever so the structure slides back into the tray
+    /// for the next run, and returns home.
+    fn reset_workcell(&mut self) -> Result<(), PlanError> {
+        let w = self.w;
+        self.begin(
             StepKind::Reset,
             None,
             format!(
@@ -1063,67 +1205,34 @@ pub fn plan_assembly(
                 w.tilt_plate.press_depth_mm
             ),
         );
-        bld.movej("capture pose", w.capture_tcp())?;
-        bld.push(Op::Capture {
+        self.movej("capture pose", w.capture_tcp())?;
+        self.push(Op::Capture {
             label: "end state".into(),
         });
         let p = DVec3::from_array(w.tilt_plate.press_point_mm) / MM_PER_M;
         let press = Pose::new(tool_down(0.0), p);
         let approach = w.motion.approach_height_mm / MM_PER_M;
-        bld.movej(
+        self.movej(
             "above the lever",
             Pose::new(press.rot, p + DVec3::Z * approach),
         )?;
-        bld.guarded("onto the lever", press, None)?;
-        bld.movel(
+        self.guarded("onto the lever", press, None)?;
+        self.movel(
             "press",
             Pose::new(
                 press.rot,
                 p - DVec3::Z * (w.tilt_plate.press_depth_mm / MM_PER_M),
             ),
         )?;
-        bld.push(Op::TiltPlate);
-        bld.push(Op::Wait { seconds: 1.0 });
-        bld.movel(
+        self.push(Op::TiltPlate);
+        self.push(Op::Wait { seconds: 1.0 });
+        self.movel(
             "release the lever",
             Pose::new(press.rot, p + DVec3::Z * approach),
         )?;
-        bld.movej_joints("home", w.home());
+        self.movej_joints("home", w.home());
+        Ok(())
     }
-    let blocks_out: Vec<PlanBlock> = scene
-        .blocks
-        .iter()
-        .enumerate()
-        .map(|(j, s)| {
-            let t = set.get(&s.type_name).expect("checked");
-            let di = chosen.iter().position(|&c| c == j);
-            PlanBlock {
-                index: j,
-                scene_id: s.id,
-                type_name: s.type_name.clone(),
-                shape: t.shape,
-                extents_mm: (type_extents(t) * MM_PER_M).to_array(),
-                start: Pose::new(s.rotation(), s.center()).to_spec(),
-                design_index: di,
-                design_name: di.map(|i| design.blocks[i].name.clone()),
-                target: di.map(|i| Pose::new(bld.blocks[j].rot, targets[i].1).to_spec()),
-                reorient_steps: di.map(|i| chains[i].len()).unwrap_or(0),
-            }
-        })
-        .collect();
-    let mut notes = scene.notes.clone();
-    if any {
-        notes.push("steps after the capture are provisional: re-perceive and re-plan them".into());
-    }
-    Ok(Plan {
-        format: PLAN_FORMAT.into(),
-        design_name: design.name.clone(),
-        workcell: w.clone(),
-        start_joints_deg: to_deg(&start),
-        blocks: blocks_out,
-        steps: bld.steps,
-        notes,
-    })
 }
 
 /// The blocks' poses at the end of the plan's steps (as planned): type-frame
@@ -1143,4 +1252,129 @@ pub fn final_poses_until(plan: &Plan, n: usize) -> Vec<Pose> {
         }
     }
     poses
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use blox_core::match_inventory;
+
+    /// Two 25x25x50 posts and a cube, standing, as a design.
+    fn posts_and_cube() -> (Design, Vec<Assignment>) {
+        let d = Design::from_json_str(
+            r#"[
+            {"name": "post A", "shape": "cuboid", "dimensions": {"x": 25, "y": 25, "z": 50},
+             "color": [0.8, 0.2, 0.2, 1], "position": {"x": 0, "y": 0}, "yaw": 0},
+            {"name": "post B", "shape": "cuboid", "dimensions": {"x": 25, "y": 25, "z": 50},
+             "color": [0.8, 0.2, 0.2, 1], "position": {"x": 60, "y": 0}, "yaw": 0},
+            {"name": "cube", "shape": "cuboid", "dimensions": {"x": 25, "y": 25, "z": 25},
+             "color": [0.2, 0.2, 0.8, 1], "position": {"x": 30, "y": 0}, "yaw": 0}
+        ]"#,
+            "posts_and_cube",
+        )
+        .unwrap();
+        let a = match_inventory(&d, &BlockSet::printed()).unwrap();
+        (d, a)
+    }
+
+    /// A tray block of `type_name` lying with its type's z up, centred at `at` (m).
+    fn tray_block(set: &BlockSet, type_name: &str, at: DVec3) -> Phys {
+        let t = set.get(type_name).unwrap();
+        Phys {
+            type_name: type_name.into(),
+            shape: t.shape,
+            ext: type_extents(t),
+            rot: DMat3::IDENTITY,
+            center: at,
+        }
+    }
+
+    fn limits() -> BracketLimits {
+        let w = Workcell::default();
+        BracketLimits {
+            min_face: w.suction.min_face_mm / MM_PER_M,
+            face_length: w.bracket.face_length_mm / MM_PER_M,
+            support_margin: 0.005,
+        }
+    }
+
+    #[test]
+    fn the_build_order_must_name_each_design_block_once() {
+        assert_eq!(build_order(None, 3).unwrap(), vec![0, 1, 2]);
+        assert_eq!(build_order(Some(&[2, 0, 1]), 3).unwrap(), vec![2, 0, 1]);
+        for bad in [&[0, 0, 1][..], &[0, 1, 3], &[0, 1], &[0, 1, 2, 0]] {
+            let e = build_order(Some(bad), 3).unwrap_err();
+            assert_eq!(e.what, "the build order", "{bad:?}");
+            assert!(!e.missing_blocks);
+        }
+    }
+
+    #[test]
+    fn the_assignment_gives_each_design_block_a_distinct_block_of_its_type() {
+        let set = BlockSet::printed();
+        let (d, a) = posts_and_cube();
+        let targets = design_targets(&d, &a, &Workcell::default());
+        let post = a[0].type_name.as_str();
+        let cube = a[2].type_name.as_str();
+        // Tray blocks in scrambled order, the cube among the posts; a spare post.
+        let far = DVec3::new(0.3, 0.3, 0.0);
+        let blocks = vec![
+            tray_block(&set, post, far),
+            tray_block(&set, cube, far),
+            tray_block(&set, post, targets[1].1),
+            tray_block(&set, post, targets[0].1),
+        ];
+        let c = assign_blocks(&d, &a, &blocks, &targets, &limits(), 0.5).unwrap();
+        let mut used = c.block.clone();
+        used.sort();
+        used.dedup();
+        assert_eq!(used.len(), 3, "distinct blocks: {:?}", c.block);
+        for (i, &b) in c.block.iter().enumerate() {
+            assert_eq!(blocks[b].type_name, a[i].type_name, "design block {i}");
+        }
+        // Standing already and right under their targets: the nearest posts win.
+        assert_eq!(c.block, vec![3, 2, 1]);
+        assert!(c.chain.iter().all(|ch| ch.is_empty()));
+    }
+
+    #[test]
+    fn the_assignment_refuses_a_tray_short_of_a_type() {
+        let set = BlockSet::printed();
+        let (d, a) = posts_and_cube();
+        let targets = design_targets(&d, &a, &Workcell::default());
+        let blocks = vec![
+            tray_block(&set, &a[0].type_name, DVec3::ZERO),
+            tray_block(&set, &a[2].type_name, DVec3::ZERO),
+        ];
+        let e = assign_blocks(&d, &a, &blocks, &targets, &limits(), 0.5).unwrap_err();
+        assert!(e.missing_blocks, "{e}");
+        assert!(e.message.contains("\"post A\", \"post B\""), "{e}");
+    }
+
+    #[test]
+    fn the_assignment_prefers_a_block_that_needs_no_bracket() {
+        let set = BlockSet::printed();
+        let (d, a) = posts_and_cube();
+        let targets = design_targets(&d, &a, &Workcell::default());
+        let post = a[0].type_name.as_str();
+        // A post lying on its side right at post A's target, one standing 10 cm off.
+        let mut lying = tray_block(&set, post, targets[0].1);
+        lying.rot = DMat3::from_rotation_y(FRAC_PI_2);
+        let blocks = vec![
+            lying,
+            tray_block(&set, post, targets[0].1 + DVec3::X * 0.1),
+            tray_block(&set, &a[2].type_name, targets[2].1),
+        ];
+        let d2 = Design {
+            blocks: d.blocks[..1].to_vec(),
+            ..d.clone()
+        };
+        let c = assign_blocks(&d2, &a[..1], &blocks, &targets, &limits(), 0.5).unwrap();
+        assert_eq!(c.block, vec![1]);
+        assert!(c.chain[0].is_empty());
+        // Without the penalty the nearer, lying one wins and needs bracket steps.
+        let c = assign_blocks(&d2, &a[..1], &blocks, &targets, &limits(), 0.0).unwrap();
+        assert_eq!(c.block, vec![0]);
+        assert!(!c.chain[0].is_empty());
+    }
 }
