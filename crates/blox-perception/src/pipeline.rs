@@ -169,6 +169,391 @@ struct Candidate {
     centroid_px: DVec2,
 }
 
+/// A top plane seen from the camera: the plane in the world (`alpha . x = beta`)
+/// and the camera centre `t`, so that a pixel's ray can be cut with it.
+#[derive(Clone, Copy, Debug)]
+struct RayPlane {
+    alpha: DVec3,
+    beta: f64,
+    a_len: f64,
+    t: DVec3,
+    /// `alpha . t`, kept because every ray needs it.
+    at: f64,
+}
+
+impl RayPlane {
+    /// The plane `plane` of the height frame (`normal`, `offset`) for a camera at `t`.
+    fn new(normal: DVec3, offset: f64, plane: &Plane, t: DVec3) -> RayPlane {
+        let alpha = normal - DVec3::new(plane.0[1], plane.0[2], 0.0);
+        RayPlane {
+            alpha,
+            beta: offset + plane.0[0],
+            a_len: alpha.length(),
+            t,
+            at: alpha.dot(t),
+        }
+    }
+
+    /// Where the ray of direction `d` meets the plane, and the ray's parameter.
+    fn hit(&self, d: DVec3) -> (DVec3, f64) {
+        let s = (self.beta - self.at) / self.alpha.dot(d);
+        (self.t + d * s, s)
+    }
+
+    /// The area (mm^2) one pixel with ray `d` covers on the plane: the pixel's
+    /// area at that distance, stretched by the plane's slant to the ray.
+    fn pixel_area(&self, d: DVec3, fx: f64, fy: f64) -> f64 {
+        let sd = (self.beta - self.at) / self.alpha.dot(d);
+        sd * sd / (fx * fy) / (self.alpha.dot(d).abs() / self.a_len)
+    }
+}
+
+/// What [`Ctx::piece_sums`] gathers over a piece.
+struct PieceSums {
+    /// The stamp the piece's pixels carry in `Ctx::mark`.
+    stamp: u32,
+    /// Pixel bounds `[u_min, v_min, u_max, v_max]`.
+    bbox: [u32; 4],
+    /// Sum of the pixels' points on the plane (world x, y).
+    sum_xy: DVec2,
+    /// Sum of the pixel positions.
+    sum_px: DVec2,
+    /// Sum of the measured heights.
+    sum_h: f64,
+}
+
+/// A piece's extent row by row and column by column: for each row (column) of
+/// its bounding box, the first and last pixel's column (row), `(u32::MAX, 0)` where
+/// the piece has no pixel. The ends are its outer boundary.
+#[derive(Clone, Debug, PartialEq)]
+struct Spans {
+    bbox: [u32; 4],
+    /// Per row `bbox[1]..=bbox[3]`: `(u_min, u_max)`.
+    rows: Vec<(u32, u32)>,
+    /// Per column `bbox[0]..=bbox[2]`: `(v_min, v_max)`.
+    cols: Vec<(u32, u32)>,
+}
+
+impl Spans {
+    /// The spans of the pixels `pix` (indices into an image `w` wide) with bounds `bbox`.
+    fn of(pix: &[u32], w: usize, bbox: [u32; 4]) -> Spans {
+        let uv = |k: u32| (k as usize % w, k as usize / w);
+        let rows = (bbox[3] - bbox[1] + 1) as usize;
+        let mut ext = vec![(u32::MAX, 0u32); rows];
+        for &k in pix {
+            let (u, v) = uv(k);
+            let e = &mut ext[v - bbox[1] as usize];
+            e.0 = e.0.min(u as u32);
+            e.1 = e.1.max(u as u32);
+        }
+        let cols = (bbox[2] - bbox[0] + 1) as usize;
+        let mut cext = vec![(u32::MAX, 0u32); cols];
+        for &k in pix {
+            let (u, v) = uv(k);
+            let e = &mut cext[u - bbox[0] as usize];
+            e.0 = e.0.min(v as u32);
+            e.1 = e.1.max(v as u32);
+        }
+        Spans {
+            bbox,
+            rows: ext,
+            cols: cext,
+        }
+    }
+}
+
+/// The outline of a top that passed [`outline_filter`].
+#[derive(Clone, Copy, Debug)]
+struct Outline {
+    /// Minimum-area rectangle of the outline, long side first.
+    rect: OrientedRect,
+    /// Area over the rectangle's area.
+    rect_fill: f64,
+    /// Area over the minimum enclosing circle's area.
+    circle_fill: f64,
+}
+
+/// The filters on a top of `area` (mm^2) outlined by `edge_pts`: refuses a plane
+/// seen edge-on (infinite area), a top under the minimum area (noise, a sliver)
+/// and, the paper's rule, one that fills neither its minimum-area rectangle nor
+/// its minimum enclosing circle to `fill_ratio` (no block's top). The reason is
+/// what the report's rejection says.
+fn outline_filter(area: f64, edge_pts: &[DVec2], p: &PerceptionParams) -> Result<Outline, String> {
+    if !area.is_finite() {
+        return Err("its top plane is seen edge-on".into());
+    }
+    if area < p.min_area_mm2 {
+        return Err("smaller than the minimum area".into());
+    }
+    let hull = convex_hull(edge_pts);
+    let rect = min_area_rect(&hull).long_first();
+    let (_, radius) = min_enclosing_circle(&hull);
+    let rect_fill = area / rect.area().max(1e-9);
+    let circle_fill = area / (std::f64::consts::PI * radius * radius).max(1e-9);
+    if rect_fill.max(circle_fill) < p.fill_ratio {
+        return Err(format!(
+            "neither rectangular nor circular: area {:.0}% of its rectangle, {:.0}% of its circle",
+            100.0 * rect_fill,
+            100.0 * circle_fill
+        ));
+    }
+    Ok(Outline {
+        rect,
+        rect_fill,
+        circle_fill,
+    })
+}
+
+/// How a top bends: the parabola fits across and along its rectangle (from
+/// [`Ctx::curvatures`]), their second-order terms, and whether that makes it a
+/// lying cylinder.
+struct Bend {
+    lying: bool,
+    across: Option<[f64; 3]>,
+    along: Option<[f64; 3]>,
+    c_across: f64,
+    c_along: f64,
+}
+
+/// The fitted top: its rectangle (axes), footprint, height, centre and shape.
+#[derive(Clone, Copy, Debug)]
+struct TopFit {
+    rect: OrientedRect,
+    size: DVec2,
+    height: f64,
+    center: DVec2,
+    shape: Shape,
+}
+
+/// A round top's circle. When a noticeable share of the boundary is hidden (at
+/// least 5 % and 8 open points), the circle is fitted to the open boundary only,
+/// since the area would undercount a partly hidden disc; otherwise it is the circle
+/// of the measured area around the mean point.
+fn fit_round_top(
+    boundary: &[(DVec2, bool)],
+    hidden_share: f64,
+    center: DVec2,
+    area: f64,
+    px_mm: f64,
+    mean_h: f64,
+) -> TopFit {
+    let open: Vec<DVec2> = boundary.iter().filter(|b| !b.1).map(|b| b.0).collect();
+    let (c, r) = if hidden_share >= 0.05 && open.len() >= 8 {
+        let (c, r) = fit_circle(&open).unwrap_or((center, (area / std::f64::consts::PI).sqrt()));
+        (c, r + 0.5 * px_mm)
+    } else {
+        (center, (area / std::f64::consts::PI).sqrt())
+    };
+    let rr = OrientedRect {
+        center: c,
+        axis: DVec2::X,
+        half: DVec2::splat(r),
+    };
+    TopFit {
+        rect: rr,
+        size: DVec2::splat(2.0 * r),
+        height: mean_h,
+        center: c,
+        shape: Shape::Cylinder,
+    }
+}
+
+/// A straight-edged top's box: the outline rectangle grown to the measured area,
+/// and for a lying cylinder the axis along the direction that does not bend and
+/// the height from the parabola's apex.
+fn fit_box_top(rect: OrientedRect, area: f64, px_mm: f64, mean_h: f64, bend: &Bend) -> TopFit {
+    // Pixel centres sit inside the true edges: grow both sides equally so the
+    // rectangle's area equals the measured area.
+    let (l, wd) = (2.0 * rect.half.x, 2.0 * rect.half.y);
+    let disc = (l + wd) * (l + wd) - 4.0 * (l * wd - area);
+    let eps = ((-(l + wd) + disc.max(0.0).sqrt()) / 2.0).clamp(0.0, 2.0 * px_mm);
+    let mut rr = rect;
+    let mut size = DVec2::new(l + eps, wd + eps);
+    let mut height = mean_h;
+    if bend.lying {
+        // Axis along the direction that does not bend; radius from the apex.
+        let (coef, axis_is_long) = if bend.c_across <= bend.c_along {
+            (bend.across, true)
+        } else {
+            (bend.along, false)
+        };
+        if !axis_is_long {
+            rr = OrientedRect {
+                center: rr.center,
+                axis: rr.axis.perp(),
+                half: DVec2::new(rr.half.y, rr.half.x),
+            };
+            size = DVec2::new(size.y, size.x);
+        }
+        if let Some([a, b, c]) = coef
+            && c < 0.0
+        {
+            height = a - b * b / (4.0 * c);
+        }
+        size.y = height;
+    }
+    // The box centre, not the mean of the points: holes and a hidden corner
+    // move the mean, not the box.
+    TopFit {
+        rect: rr,
+        size,
+        height,
+        center: rr.center,
+        shape: if bend.lying {
+            Shape::Cylinder
+        } else {
+            Shape::Cuboid
+        },
+    }
+}
+
+/// Which sides of `rect` are hidden, `[+x, -x, +y, -y]`: each boundary point
+/// counts for its nearest side, and a side is hidden when at least 30 % of its
+/// points are. A standing cylinder has no sides: it is hidden all round as soon
+/// as 5 % of its boundary is.
+fn hidden_sides(
+    rect: &OrientedRect,
+    boundary: &[(DVec2, bool)],
+    shape: Shape,
+    lying: bool,
+    hidden_share: f64,
+) -> [bool; 4] {
+    let mut hidden = [false; 4];
+    if shape == Shape::Cuboid || lying {
+        let mut tally = [(0usize, 0usize); 4];
+        for &(q, hid) in boundary {
+            let l = rect.local(q);
+            let d = [
+                rect.half.x - l.x,
+                rect.half.x + l.x,
+                rect.half.y - l.y,
+                rect.half.y + l.y,
+            ];
+            let side = (0..4).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0);
+            tally[side].0 += 1;
+            tally[side].1 += hid as usize;
+        }
+        for i in 0..4 {
+            hidden[i] = tally[i].0 > 0 && tally[i].1 * 10 >= tally[i].0 * 3;
+        }
+    } else if hidden_share >= 0.05 {
+        hidden = [true; 4];
+    }
+    hidden
+}
+
+/// Makes `c` agree with its matched type pose. `swapped`: the match found the
+/// measured long side to be the type's short one (the long side is partly
+/// hidden), so the axes turn a quarter. Then each hidden side grows to the type's
+/// size, the centre moving away from the hidden side, since only the visible edge
+/// was measured; a side that is not hidden keeps its measurement.
+fn complete_from_type(c: &mut Candidate, pose: &TypePose, swapped: bool) {
+    if swapped {
+        // The long side is the hidden one: turn the axes.
+        c.rect = OrientedRect {
+            center: c.rect.center,
+            axis: c.rect.axis.perp(),
+            half: DVec2::new(c.rect.half.y, c.rect.half.x),
+        };
+        c.size = DVec2::new(c.size.y, c.size.x);
+        c.hidden = [c.hidden[2], c.hidden[3], c.hidden[1], c.hidden[0]];
+    }
+    // Complete hidden sides from the type's size.
+    if c.shape == Shape::Cuboid || c.lying {
+        let want = DVec2::new(
+            pose.footprint[0],
+            if c.lying { c.size.y } else { pose.footprint[1] },
+        );
+        let axes = [c.rect.axis, c.rect.axis2()];
+        for i in 0..2 {
+            let grow = want[i] - c.size[i];
+            let (plus, minus) = (c.hidden[2 * i], c.hidden[2 * i + 1]);
+            if grow > 0.5 && (plus || minus) {
+                let shift = match (plus, minus) {
+                    (true, false) => grow / 2.0,
+                    (false, true) => -grow / 2.0,
+                    _ => 0.0,
+                };
+                c.center += axes[i] * shift;
+                c.size[i] = want[i];
+            }
+        }
+        c.rect.center = c.center;
+        if !c.lying {
+            c.rect.half = c.size / 2.0;
+        } else {
+            c.rect.half.x = c.size.x / 2.0;
+        }
+    }
+}
+
+/// A detection's confidence in 0..1: how well the top fills its rectangle or
+/// circle (from the fill ratio up to 95 %), times how well it matches a type
+/// (`match_err`, mm; unmatched with a block set is doubtful, without one there is
+/// nothing to match).
+fn detection_confidence(
+    c: &Candidate,
+    match_err: Option<f64>,
+    has_set: bool,
+    p: &PerceptionParams,
+) -> f64 {
+    let fill = c.rect_fill.max(c.circle_fill).min(1.0);
+    let s_fill = ((fill - p.fill_ratio) / (0.95 - p.fill_ratio)).clamp(0.0, 1.0);
+    let s_match = match (match_err, has_set) {
+        (Some(err), _) => 1.0 - 0.5 * err / p.match_tolerance_mm,
+        (None, true) => 0.4,
+        (None, false) => 1.0,
+    };
+    (0.3 + 0.7 * s_fill) * s_match
+}
+
+/// The detection's yaw (degrees, in (-90, 90]: a box looks the same turned
+/// half a turn); a standing cylinder has none.
+fn detection_yaw_deg(c: &Candidate) -> f64 {
+    if c.shape == Shape::Cylinder && !c.lying {
+        0.0
+    } else {
+        let mut a = c.rect.axis.y.atan2(c.rect.axis.x).to_degrees();
+        while a > 90.0 {
+            a -= 180.0;
+        }
+        while a <= -90.0 {
+            a += 180.0;
+        }
+        a
+    }
+}
+
+/// The detection's dimensions in the block file's terms: a lying cylinder's
+/// measured height is its diameter and its footprint length its height.
+fn detection_dimensions(c: &Candidate) -> Dimensions {
+    match (c.shape, c.lying) {
+        (Shape::Cylinder, false) => Dimensions::Cylinder {
+            radius: c.size.x / 2.0,
+            height: c.height,
+        },
+        (Shape::Cylinder, true) => Dimensions::Cylinder {
+            radius: c.height / 2.0,
+            height: c.size.x,
+        },
+        _ => Dimensions::Cuboid {
+            x: c.size.x,
+            y: c.size.y,
+            z: c.height,
+        },
+    }
+}
+
+/// The footprint (long, short) in mm; a standing cylinder's is its diameter twice.
+fn detection_footprint(c: &Candidate) -> [f64; 2] {
+    let size = c.size;
+    if c.shape == Shape::Cylinder && !c.lying {
+        [size.x, size.x]
+    } else {
+        [size.x.max(size.y), size.x.min(size.y)]
+    }
+}
+
 struct Ctx<'a> {
     frame: &'a RgbdFrame,
     cam: &'a CameraModel,
@@ -765,30 +1150,100 @@ impl<'a> Ctx<'a> {
     }
 
     /// Step 4: measures a top piece on its plane. `Err((centroid, pixels, reason))`.
+    ///
+    /// The stages: sums over the piece ([`Ctx::piece_sums`]), its row and column
+    /// spans ([`Spans::of`]), its area on the plane ([`Ctx::top_area`]), the area
+    /// and shape filters ([`outline_filter`]), the curvature that tells a lying
+    /// cylinder ([`Ctx::curvatures`]), the occluded boundary
+    /// ([`Ctx::boundary_occlusion`]), the circle or box fit ([`fit_round_top`],
+    /// [`fit_box_top`]) and the hidden sides ([`hidden_sides`]).
     fn measure(
         &mut self,
         pix: Vec<u32>,
         plane: Plane,
     ) -> Result<Candidate, (DVec2, usize, String)> {
         let p = self.params;
-        // The plane in the world: alpha . x = beta.
-        let alpha = self.normal - DVec3::new(plane.0[1], plane.0[2], 0.0);
-        let beta = self.offset + plane.0[0];
-        let a_len = alpha.length();
-        let t = self.cam.position_mm;
-        let at = alpha.dot(t);
-        let on_plane = |ctx: &Ctx, k: u32| -> (DVec3, f64) {
-            let d = ctx.dir(k);
-            let s = (beta - at) / alpha.dot(d);
-            (t + d * s, s)
+        let rp = RayPlane::new(self.normal, self.offset, &plane, self.cam.position_mm);
+        let sums = self.piece_sums(&pix, &rp);
+        let n = pix.len() as f64;
+        let centroid_px = sums.sum_px / n;
+        let spans = Spans::of(&pix, self.w, sums.bbox);
+        let (area, edge_pts) = self.top_area(&spans, sums.stamp, &plane, &rp);
+        let px_mm = (area / n).sqrt();
+        let outline =
+            outline_filter(area, &edge_pts, p).map_err(|why| (centroid_px, pix.len(), why))?;
+        let center = sums.sum_xy / n;
+        let mean_h = sums.sum_h / n;
+        let rect = outline.rect;
+        let (across, along) = self.curvatures(&pix, center, &rect);
+        let c_across = across.map_or(0.0, |c| c[2]);
+        let c_along = along.map_or(0.0, |c| c[2]);
+        let round = outline.circle_fill > outline.rect_fill;
+        let lying_limit = -0.4 / mean_h.max(1.0);
+        let lying = !round && c_across.min(c_along) < lying_limit;
+        let boundary = self.boundary_occlusion(&spans, sums.stamp, &plane, &rp);
+        let hidden_share =
+            boundary.iter().filter(|b| b.1).count() as f64 / boundary.len().max(1) as f64;
+        let fit = if round {
+            fit_round_top(&boundary, hidden_share, center, area, px_mm, mean_h)
+        } else {
+            let bend = Bend {
+                lying,
+                across,
+                along,
+                c_across,
+                c_along,
+            };
+            fit_box_top(rect, area, px_mm, mean_h, &bend)
         };
-        let (fx, fy) = (self.cam.fx, self.cam.fy);
+        let TopFit {
+            mut rect,
+            size,
+            height,
+            center,
+            shape,
+        } = fit;
+        let hidden = hidden_sides(&rect, &boundary, shape, lying, hidden_share);
+        if lying {
+            // The strip's centre line is the axis; the footprint is the whole cylinder.
+            rect.half.y = height / 2.0;
+        } else {
+            rect.half = size / 2.0;
+        }
+        rect.center = center;
+        Ok(Candidate {
+            pixels: pix,
+            shape,
+            lying,
+            rect,
+            size,
+            height,
+            center,
+            plane,
+            area,
+            rect_fill: outline.rect_fill,
+            circle_fill: outline.circle_fill,
+            curvature: if lying {
+                c_across.min(c_along)
+            } else {
+                c_across
+            },
+            hidden,
+            bbox: sums.bbox,
+            centroid_px,
+        })
+    }
+
+    /// Marks the piece's pixels with a fresh stamp (later stages tell piece from
+    /// non-piece by it) and sums what the means need: positions on the plane,
+    /// pixel positions and heights, plus the pixel bounds.
+    fn piece_sums(&mut self, pix: &[u32], rp: &RayPlane) -> PieceSums {
         let mut bbox = [u32::MAX, u32::MAX, 0, 0];
         let mut sum_xy = DVec2::ZERO;
         let mut sum_px = DVec2::ZERO;
         let mut sum_h = 0.0;
         let s = self.next_stamp();
-        for &k in &pix {
+        for &k in pix {
             self.mark[k as usize] = s;
             let (u, v) = self.uv(k);
             bbox = [
@@ -797,32 +1252,41 @@ impl<'a> Ctx<'a> {
                 bbox[2].max(u as u32),
                 bbox[3].max(v as u32),
             ];
-            sum_xy += on_plane(self, k).0.truncate();
+            sum_xy += rp.hit(self.dir(k)).0.truncate();
             sum_px += DVec2::new(u as f64, v as f64);
             sum_h += self.hgt[k as usize] as f64;
         }
-        let n = pix.len() as f64;
-        let centroid_px = sum_px / n;
-        // Row spans of the piece.
-        let rows = (bbox[3] - bbox[1] + 1) as usize;
-        let mut ext = vec![(u32::MAX, 0u32); rows];
-        for &k in &pix {
-            let (u, v) = self.uv(k);
-            let e = &mut ext[v - bbox[1] as usize];
-            e.0 = e.0.min(u as u32);
-            e.1 = e.1.max(u as u32);
+        PieceSums {
+            stamp: s,
+            bbox,
+            sum_xy,
+            sum_px,
+            sum_h,
         }
+    }
+
+    /// The top's area on its plane (mm^2) and the row ends on the plane (for the
+    /// outline). Inside the row spans it counts the piece, holes without depth and
+    /// noise outliers near the plane, but not other surfaces; then the depth-less
+    /// rim pixels of the top's colour ([`Ctx::rim_pixels`]), since depth drops out
+    /// along a top's edge and the top would measure too small without them.
+    fn top_area(
+        &mut self,
+        spans: &Spans,
+        s: u32,
+        plane: &Plane,
+        rp: &RayPlane,
+    ) -> (f64, Vec<DVec2>) {
+        let (fx, fy) = (self.cam.fx, self.cam.fy);
         let no_depth = |k: usize| self.hgt[k].is_nan();
-        // Area on the plane over the spans: the piece, holes without depth, and
-        // noise outliers near the plane, but not other surfaces.
         let mut area = 0.0;
-        let mut edge_pts = Vec::with_capacity(2 * rows);
-        let far = 2.0 * p.plane_tolerance_mm;
-        for (r, &(lo, hi)) in ext.iter().enumerate() {
+        let mut edge_pts = Vec::with_capacity(2 * spans.rows.len());
+        let far = 2.0 * self.params.plane_tolerance_mm;
+        for (r, &(lo, hi)) in spans.rows.iter().enumerate() {
             if lo == u32::MAX {
                 continue;
             }
-            let v = bbox[1] as usize + r;
+            let v = spans.bbox[1] as usize + r;
             for u in lo..=hi {
                 let k = v * self.w + u as usize;
                 let counts = self.mark[k] == s
@@ -830,26 +1294,25 @@ impl<'a> Ctx<'a> {
                     || (self.hgt[k] as f64 - plane.at(self.wx[k] as f64, self.wy[k] as f64)).abs()
                         <= far;
                 if counts {
-                    let d = self.dir(k as u32);
-                    let sd = (beta - at) / alpha.dot(d);
-                    area += sd * sd / (fx * fy) / (alpha.dot(d).abs() / a_len);
+                    area += rp.pixel_area(self.dir(k as u32), fx, fy);
                 }
             }
             for u in [lo, hi] {
                 let k = (v * self.w + u as usize) as u32;
-                edge_pts.push(on_plane(self, k).0.truncate());
+                edge_pts.push(rp.hit(self.dir(k)).0.truncate());
             }
         }
-        // Depth drops out along the top's rim: depth-less pixels just outside the
-        // piece that have its colour are top too (counted once, area only).
-        let cols = (bbox[2] - bbox[0] + 1) as usize;
-        let mut cext = vec![(u32::MAX, 0u32); cols];
-        for &k in &pix {
-            let (u, v) = self.uv(k);
-            let e = &mut cext[u - bbox[0] as usize];
-            e.0 = e.0.min(v as u32);
-            e.1 = e.1.max(v as u32);
+        for q in self.rim_pixels(spans, s) {
+            area += rp.pixel_area(self.dir(q as u32), fx, fy);
         }
+        (area, edge_pts)
+    }
+
+    /// Depth-less pixels just outside the piece's row and column ends whose colour
+    /// is close to the end pixel's: the top's rim where the depth dropped out. Each
+    /// is stamped so it counts once.
+    fn rim_pixels(&mut self, spans: &Spans, s: u32) -> Vec<usize> {
+        let bbox = spans.bbox;
         let rim = self.next_stamp();
         let rgb = &self.frame.rgb;
         let close = |a: usize, b: usize| {
@@ -871,59 +1334,32 @@ impl<'a> Ctx<'a> {
                 rim_px.push(q);
             }
         };
-        for (r, &(lo, hi)) in ext.iter().enumerate() {
+        for (r, &(lo, hi)) in spans.rows.iter().enumerate() {
             if lo != u32::MAX {
                 let v = bbox[1] as i64 + r as i64;
                 consider(lo as i64, v, -1, 0, &mut self.mark);
                 consider(hi as i64, v, 1, 0, &mut self.mark);
             }
         }
-        for (c, &(lo, hi)) in cext.iter().enumerate() {
+        for (c, &(lo, hi)) in spans.cols.iter().enumerate() {
             if lo != u32::MAX {
                 let u = bbox[0] as i64 + c as i64;
                 consider(u, lo as i64, 0, -1, &mut self.mark);
                 consider(u, hi as i64, 0, 1, &mut self.mark);
             }
         }
-        for &q in &rim_px {
-            let d = self.dir(q as u32);
-            let sd = (beta - at) / alpha.dot(d);
-            area += sd * sd / (fx * fy) / (alpha.dot(d).abs() / a_len);
-        }
-        let px_mm = (area / n).sqrt();
-        if !area.is_finite() {
-            return Err((
-                centroid_px,
-                pix.len(),
-                "its top plane is seen edge-on".into(),
-            ));
-        }
-        if area < p.min_area_mm2 {
-            return Err((
-                centroid_px,
-                pix.len(),
-                "smaller than the minimum area".into(),
-            ));
-        }
-        let hull = convex_hull(&edge_pts);
-        let rect = min_area_rect(&hull).long_first();
-        let (_, radius) = min_enclosing_circle(&hull);
-        let rect_fill = area / rect.area().max(1e-9);
-        let circle_fill = area / (std::f64::consts::PI * radius * radius).max(1e-9);
-        if rect_fill.max(circle_fill) < p.fill_ratio {
-            return Err((
-                centroid_px,
-                pix.len(),
-                format!(
-                    "neither rectangular nor circular: area {:.0}% of its rectangle, {:.0}% of its circle",
-                    100.0 * rect_fill,
-                    100.0 * circle_fill
-                ),
-            ));
-        }
-        let center = sum_xy / n;
-        let mean_h = sum_h / n;
-        // Curvature across each axis of the rectangle: a lying cylinder's top bends.
+        rim_px
+    }
+
+    /// Parabola fits of height across and along the rectangle's axis, through the
+    /// piece's points: a lying cylinder's top bends across its axis, a flat top
+    /// does not bend at all.
+    fn curvatures(
+        &self,
+        pix: &[u32],
+        center: DVec2,
+        rect: &OrientedRect,
+    ) -> (Option<[f64; 3]>, Option<[f64; 3]>) {
         let curv = |axis: DVec2| {
             fit_parabola(pix.iter().map(|&k| {
                 let k = k as usize;
@@ -931,26 +1367,33 @@ impl<'a> Ctx<'a> {
                 (q.dot(axis), self.hgt[k] as f64)
             }))
         };
-        let across = curv(rect.axis2());
-        let along = curv(rect.axis);
-        let c_across = across.map_or(0.0, |c| c[2]);
-        let c_along = along.map_or(0.0, |c| c[2]);
-        let round = circle_fill > rect_fill;
-        let lying_limit = -0.4 / mean_h.max(1.0);
-        let lying = !round && c_across.min(c_along) < lying_limit;
-        // The outer boundary (row and column ends) and which of it is hidden: the
-        // first pixel with depth beyond it is a taller surface (an occluder).
+        (curv(rect.axis2()), curv(rect.axis))
+    }
+
+    /// The outer boundary (row and column ends) on the plane, each point with
+    /// whether it is hidden: the first pixel with depth beyond it is a taller
+    /// surface nearer the camera's nadir (an occluder). Hidden sides are later
+    /// completed from the matched type instead of measured.
+    fn boundary_occlusion(
+        &self,
+        spans: &Spans,
+        s: u32,
+        plane: &Plane,
+        rp: &RayPlane,
+    ) -> Vec<(DVec2, bool)> {
+        let bbox = spans.bbox;
         let jump = self.params.jump_mm as f32 / 2.0;
         let nadir = self.cam.position_mm.truncate();
-        let mut ends: Vec<(usize, usize, i64, i64)> = Vec::with_capacity(2 * (rows + cols));
-        for (r, &(lo, hi)) in ext.iter().enumerate() {
+        let mut ends: Vec<(usize, usize, i64, i64)> =
+            Vec::with_capacity(2 * (spans.rows.len() + spans.cols.len()));
+        for (r, &(lo, hi)) in spans.rows.iter().enumerate() {
             if lo != u32::MAX {
                 let v = bbox[1] as usize + r;
                 ends.push((lo as usize, v, -1, 0));
                 ends.push((hi as usize, v, 1, 0));
             }
         }
-        for (c, &(lo, hi)) in cext.iter().enumerate() {
+        for (c, &(lo, hi)) in spans.cols.iter().enumerate() {
             if lo != u32::MAX {
                 let u = bbox[0] as usize + c;
                 ends.push((u, lo as usize, 0, -1));
@@ -980,7 +1423,7 @@ impl<'a> Ctx<'a> {
                 if self.hgt[q] > hk + jump {
                     let pe = DVec2::new(self.wx[k] as f64, self.wy[k] as f64);
                     let pe = if self.hgt[k].is_nan() {
-                        on_plane(self, k as u32).0.truncate()
+                        rp.hit(self.dir(k as u32)).0.truncate()
                     } else {
                         pe
                     };
@@ -989,120 +1432,9 @@ impl<'a> Ctx<'a> {
                 }
                 break;
             }
-            boundary.push((on_plane(self, k as u32).0.truncate(), hidden));
+            boundary.push((rp.hit(self.dir(k as u32)).0.truncate(), hidden));
         }
-        let hidden_share =
-            boundary.iter().filter(|b| b.1).count() as f64 / boundary.len().max(1) as f64;
-        let (mut rect, size, height, center, shape) = if round {
-            let open: Vec<DVec2> = boundary.iter().filter(|b| !b.1).map(|b| b.0).collect();
-            let (c, r) = if hidden_share >= 0.05 && open.len() >= 8 {
-                let (c, r) =
-                    fit_circle(&open).unwrap_or((center, (area / std::f64::consts::PI).sqrt()));
-                (c, r + 0.5 * px_mm)
-            } else {
-                (center, (area / std::f64::consts::PI).sqrt())
-            };
-            let rr = OrientedRect {
-                center: c,
-                axis: DVec2::X,
-                half: DVec2::splat(r),
-            };
-            (rr, DVec2::splat(2.0 * r), mean_h, c, Shape::Cylinder)
-        } else {
-            // Pixel centres sit inside the true edges: grow both sides equally so the
-            // rectangle's area equals the measured area.
-            let (l, wd) = (2.0 * rect.half.x, 2.0 * rect.half.y);
-            let disc = (l + wd) * (l + wd) - 4.0 * (l * wd - area);
-            let eps = ((-(l + wd) + disc.max(0.0).sqrt()) / 2.0).clamp(0.0, 2.0 * px_mm);
-            let mut rr = rect;
-            let mut size = DVec2::new(l + eps, wd + eps);
-            let mut height = mean_h;
-            if lying {
-                // Axis along the direction that does not bend; radius from the apex.
-                let (coef, axis_is_long) = if c_across <= c_along {
-                    (across, true)
-                } else {
-                    (along, false)
-                };
-                if !axis_is_long {
-                    rr = OrientedRect {
-                        center: rr.center,
-                        axis: rr.axis.perp(),
-                        half: DVec2::new(rr.half.y, rr.half.x),
-                    };
-                    size = DVec2::new(size.y, size.x);
-                }
-                if let Some([a, b, c]) = coef
-                    && c < 0.0
-                {
-                    height = a - b * b / (4.0 * c);
-                }
-                size.y = height;
-            }
-            // The box centre, not the mean of the points: holes and a hidden corner
-            // move the mean, not the box.
-            (
-                rr,
-                size,
-                height,
-                rr.center,
-                if lying {
-                    Shape::Cylinder
-                } else {
-                    Shape::Cuboid
-                },
-            )
-        };
-        // Which rectangle sides are hidden: [+x, -x, +y, -y].
-        let mut hidden = [false; 4];
-        if shape == Shape::Cuboid || lying {
-            let mut tally = [(0usize, 0usize); 4];
-            for &(q, hid) in &boundary {
-                let l = rect.local(q);
-                let d = [
-                    rect.half.x - l.x,
-                    rect.half.x + l.x,
-                    rect.half.y - l.y,
-                    rect.half.y + l.y,
-                ];
-                let side = (0..4).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0);
-                tally[side].0 += 1;
-                tally[side].1 += hid as usize;
-            }
-            for i in 0..4 {
-                hidden[i] = tally[i].0 > 0 && tally[i].1 * 10 >= tally[i].0 * 3;
-            }
-        } else if hidden_share >= 0.05 {
-            hidden = [true; 4];
-        }
-        if lying {
-            // The strip's centre line is the axis; the footprint is the whole cylinder.
-            rect.half.y = height / 2.0;
-        } else {
-            rect.half = size / 2.0;
-        }
-        rect.center = center;
-        Ok(Candidate {
-            pixels: pix,
-            shape,
-            lying,
-            rect,
-            size,
-            height,
-            center,
-            plane,
-            area,
-            rect_fill,
-            circle_fill,
-            curvature: if lying {
-                c_across.min(c_along)
-            } else {
-                c_across
-            },
-            hidden,
-            bbox,
-            centroid_px,
-        })
+        boundary
     }
 
     fn measured(c: &Candidate) -> Measured {
@@ -1163,15 +1495,10 @@ impl<'a> Ctx<'a> {
             c.rect.axis2()
         };
         let len = if axis_i == 0 { l } else { w };
+        let rp = RayPlane::new(self.normal, self.offset, &c.plane, self.cam.position_mm);
         let mut parts = vec![Vec::new(); k];
         for &q in &c.pixels {
-            let (p, _) = {
-                let alpha = self.normal - DVec3::new(c.plane.0[1], c.plane.0[2], 0.0);
-                let beta = self.offset + c.plane.0[0];
-                let d = self.dir(q);
-                let s = (beta - alpha.dot(self.cam.position_mm)) / alpha.dot(d);
-                (self.cam.position_mm + d * s, s)
-            };
+            let (p, _) = rp.hit(self.dir(q));
             let x = (p.truncate() - c.center).dot(axis) + len / 2.0;
             let i = ((x / len * k as f64).floor().max(0.0) as usize).min(k - 1);
             parts[i].push(q);
@@ -1187,110 +1514,25 @@ impl<'a> Ctx<'a> {
     }
 
     /// Matches, completes hidden sides, records the detection and claims its footprint.
+    ///
+    /// The stages: the type match ([`Ctx::match_of`]) and completion from the
+    /// type ([`complete_from_type`]), the confidence ([`detection_confidence`]),
+    /// the reported yaw, dimensions and footprint ([`detection_yaw_deg`],
+    /// [`detection_dimensions`], [`detection_footprint`]), the pose in the world
+    /// ([`Ctx::world_pose`]) and the claim of the block's sides
+    /// ([`Ctx::claim_footprint`]).
     fn accept(&mut self, mut c: Candidate, region: &[u32]) {
         let m = self.match_of(&c);
         let mut matched = None;
         if let Some((pi, err, swapped)) = m {
             let pose = self.poses[pi].clone();
-            if swapped {
-                // The long side is the hidden one: turn the axes.
-                c.rect = OrientedRect {
-                    center: c.rect.center,
-                    axis: c.rect.axis.perp(),
-                    half: DVec2::new(c.rect.half.y, c.rect.half.x),
-                };
-                c.size = DVec2::new(c.size.y, c.size.x);
-                c.hidden = [c.hidden[2], c.hidden[3], c.hidden[1], c.hidden[0]];
-            }
-            // Complete hidden sides from the type's size.
-            if c.shape == Shape::Cuboid || c.lying {
-                let want = DVec2::new(
-                    pose.footprint[0],
-                    if c.lying { c.size.y } else { pose.footprint[1] },
-                );
-                let axes = [c.rect.axis, c.rect.axis2()];
-                for i in 0..2 {
-                    let grow = want[i] - c.size[i];
-                    let (plus, minus) = (c.hidden[2 * i], c.hidden[2 * i + 1]);
-                    if grow > 0.5 && (plus || minus) {
-                        let shift = match (plus, minus) {
-                            (true, false) => grow / 2.0,
-                            (false, true) => -grow / 2.0,
-                            _ => 0.0,
-                        };
-                        c.center += axes[i] * shift;
-                        c.size[i] = want[i];
-                    }
-                }
-                c.rect.center = c.center;
-                if !c.lying {
-                    c.rect.half = c.size / 2.0;
-                } else {
-                    c.rect.half.x = c.size.x / 2.0;
-                }
-            }
+            complete_from_type(&mut c, &pose, swapped);
             matched = Some((pose, err));
         }
         let p = self.params;
-        let fill = c.rect_fill.max(c.circle_fill).min(1.0);
-        let s_fill = ((fill - p.fill_ratio) / (0.95 - p.fill_ratio)).clamp(0.0, 1.0);
-        let s_match = match (&matched, self.set) {
-            (Some((_, err)), _) => 1.0 - 0.5 * err / p.match_tolerance_mm,
-            (None, Some(_)) => 0.4,
-            (None, None) => 1.0,
-        };
-        let confidence = (0.3 + 0.7 * s_fill) * s_match;
-        let yaw = if c.shape == Shape::Cylinder && !c.lying {
-            0.0
-        } else {
-            let mut a = c.rect.axis.y.atan2(c.rect.axis.x).to_degrees();
-            while a > 90.0 {
-                a -= 180.0;
-            }
-            while a <= -90.0 {
-                a += 180.0;
-            }
-            a
-        };
-        let dimensions = match (c.shape, c.lying) {
-            (Shape::Cylinder, false) => Dimensions::Cylinder {
-                radius: c.size.x / 2.0,
-                height: c.height,
-            },
-            (Shape::Cylinder, true) => Dimensions::Cylinder {
-                radius: c.height / 2.0,
-                height: c.size.x,
-            },
-            _ => Dimensions::Cuboid {
-                x: c.size.x,
-                y: c.size.y,
-                z: c.height,
-            },
-        };
-        // Centre: the top's centre point on its plane, half the height down the normal.
-        let alpha = self.normal - DVec3::new(c.plane.0[1], c.plane.0[2], 0.0);
-        let beta = self.offset + c.plane.0[0];
-        let z_top = if alpha.z.abs() > 1e-9 {
-            (beta - alpha.x * c.center.x - alpha.y * c.center.y) / alpha.z
-        } else {
-            self.offset + c.height
-        };
-        let lying_drop = if c.lying {
-            // The plane sits a little under a curved top; the apex is what counts.
-            c.height - c.plane.at(c.center.x, c.center.y)
-        } else {
-            0.0
-        };
-        let top_center = DVec3::new(c.center.x, c.center.y, z_top) + self.normal * lying_drop;
-        let position = top_center - self.normal * (c.height / 2.0);
-        let corners = c.rect.corners().map(|q| {
-            let z = if alpha.z.abs() > 1e-9 {
-                (beta - alpha.x * q.x - alpha.y * q.y) / alpha.z
-            } else {
-                z_top
-            };
-            [q.x, q.y, z]
-        });
+        let confidence =
+            detection_confidence(&c, matched.as_ref().map(|m| m.1), self.set.is_some(), p);
+        let (position, corners) = self.world_pose(&c);
         let (up_axis, matched_type, axes, match_error_mm) = match &matched {
             Some((pose, err)) => (
                 Some(pose.axes[2]),
@@ -1300,21 +1542,15 @@ impl<'a> Ctx<'a> {
             ),
             None => (None, None, None, None),
         };
-        let size = c.size;
-        let footprint = if c.shape == Shape::Cylinder && !c.lying {
-            [size.x, size.x]
-        } else {
-            [size.x.max(size.y), size.x.min(size.y)]
-        };
         self.detections.push(Detection {
             id: 0,
             shape: c.shape,
             lying: c.lying,
-            dimensions,
-            footprint_mm: footprint,
+            dimensions: detection_dimensions(&c),
+            footprint_mm: detection_footprint(&c),
             height_mm: c.height,
             position_mm: position.to_array(),
-            yaw_deg: yaw,
+            yaw_deg: detection_yaw_deg(&c),
             up_axis: up_axis
                 .or(match (c.shape, c.lying) {
                     (Shape::Cylinder, false) => Some(Axis::Z),
@@ -1340,7 +1576,43 @@ impl<'a> Ctx<'a> {
             },
         });
         self.top_pixels.push(std::mem::take(&mut c.pixels));
-        // Claim the block's sides: region points inside its footprint, not above it.
+        self.claim_footprint(&c, region);
+    }
+
+    /// The block's centre in the world (the top's centre on its plane, half the
+    /// height down the normal) and the top face's corners, for drawing.
+    fn world_pose(&self, c: &Candidate) -> (DVec3, [[f64; 3]; 4]) {
+        let alpha = self.normal - DVec3::new(c.plane.0[1], c.plane.0[2], 0.0);
+        let beta = self.offset + c.plane.0[0];
+        let z_top = if alpha.z.abs() > 1e-9 {
+            (beta - alpha.x * c.center.x - alpha.y * c.center.y) / alpha.z
+        } else {
+            self.offset + c.height
+        };
+        let lying_drop = if c.lying {
+            // The plane sits a little under a curved top; the apex is what counts.
+            c.height - c.plane.at(c.center.x, c.center.y)
+        } else {
+            0.0
+        };
+        let top_center = DVec3::new(c.center.x, c.center.y, z_top) + self.normal * lying_drop;
+        let position = top_center - self.normal * (c.height / 2.0);
+        let corners = c.rect.corners().map(|q| {
+            let z = if alpha.z.abs() > 1e-9 {
+                (beta - alpha.x * q.x - alpha.y * q.y) / alpha.z
+            } else {
+                z_top
+            };
+            [q.x, q.y, z]
+        });
+        (position, corners)
+    }
+
+    /// Claims the block's sides: the region's points inside its footprint (plus
+    /// the claim margin) and not above its top are taken, so the next layer down
+    /// does not see this block's sides as another top.
+    fn claim_footprint(&mut self, c: &Candidate, region: &[u32]) {
+        let p = self.params;
         let margin = p.claim_margin_mm;
         let top = c.height + p.plane_tolerance_mm;
         let round = c.shape == Shape::Cylinder && !c.lying;
@@ -1399,5 +1671,164 @@ impl<'a> Ctx<'a> {
             elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
             labels,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points along the outline of an axis-aligned `l` x `w` rectangle at the origin.
+    fn rect_outline(l: f64, w: f64) -> Vec<DVec2> {
+        let mut pts = Vec::new();
+        for i in 0..=10 {
+            let t = i as f64 / 10.0;
+            pts.push(DVec2::new(-l / 2.0 + t * l, -w / 2.0));
+            pts.push(DVec2::new(-l / 2.0 + t * l, w / 2.0));
+            pts.push(DVec2::new(-l / 2.0, -w / 2.0 + t * w));
+            pts.push(DVec2::new(l / 2.0, -w / 2.0 + t * w));
+        }
+        pts
+    }
+
+    /// A measured 30 x 25 x 25 mm cuboid top at the origin, x along the world x.
+    fn cuboid(hidden: [bool; 4]) -> Candidate {
+        let rect = OrientedRect {
+            center: DVec2::ZERO,
+            axis: DVec2::X,
+            half: DVec2::new(15.0, 12.5),
+        };
+        Candidate {
+            pixels: Vec::new(),
+            shape: Shape::Cuboid,
+            lying: false,
+            rect,
+            size: DVec2::new(30.0, 25.0),
+            height: 25.0,
+            center: DVec2::ZERO,
+            plane: Plane([25.0, 0.0, 0.0]),
+            area: 750.0,
+            rect_fill: 1.0,
+            circle_fill: 0.6,
+            curvature: 0.0,
+            hidden,
+            bbox: [0, 0, 0, 0],
+            centroid_px: DVec2::ZERO,
+        }
+    }
+
+    fn pose_50x25() -> TypePose {
+        TypePose {
+            type_index: 0,
+            shape: Shape::Cuboid,
+            lying: false,
+            footprint: [50.0, 25.0],
+            height: 25.0,
+            axes: [Axis::Z, Axis::X, Axis::Y],
+        }
+    }
+
+    #[test]
+    fn spans_hold_each_rows_and_columns_ends() {
+        // An L in a 10-pixel-wide image: row 1 columns 2..=4, rows 2-3 column 2.
+        let w = 10;
+        let pix = [12, 13, 14, 22, 32];
+        let s = Spans::of(&pix, w, [2, 1, 4, 3]);
+        assert_eq!(s.rows, vec![(2, 4), (2, 2), (2, 2)]);
+        assert_eq!(s.cols, vec![(1, 3), (1, 1), (1, 1)]);
+        // A row of the box the piece misses keeps the empty marker.
+        let s = Spans::of(&[12, 32], w, [2, 1, 2, 3]);
+        assert_eq!(s.rows[1], (u32::MAX, 0));
+    }
+
+    #[test]
+    fn the_outline_filter_keeps_rectangles_and_refuses_the_rest() {
+        let p = PerceptionParams::default();
+        let edge = rect_outline(40.0, 20.0);
+        let o = outline_filter(800.0, &edge, &p).unwrap();
+        assert!((o.rect_fill - 1.0).abs() < 1e-9, "{}", o.rect_fill);
+        assert!(o.circle_fill < o.rect_fill);
+        assert!((o.rect.half.x - 20.0).abs() < 1e-9, "long side first");
+        let why = outline_filter(f64::INFINITY, &edge, &p).unwrap_err();
+        assert!(why.contains("edge-on"), "{why}");
+        let why = outline_filter(p.min_area_mm2 - 1.0, &edge, &p).unwrap_err();
+        assert!(why.contains("minimum area"), "{why}");
+        // Half the rectangle filled (an L, a ring): neither a box top nor a disc.
+        let why = outline_filter(400.0, &edge, &p).unwrap_err();
+        assert!(why.starts_with("neither rectangular nor circular"), "{why}");
+    }
+
+    #[test]
+    fn hidden_sides_are_the_sides_whose_boundary_is_occluded() {
+        let rect = OrientedRect {
+            center: DVec2::ZERO,
+            axis: DVec2::X,
+            half: DVec2::new(20.0, 10.0),
+        };
+        // The +x end occluded, the rest open.
+        let boundary: Vec<(DVec2, bool)> = rect_outline(40.0, 20.0)
+            .into_iter()
+            .map(|q| (q, q.x > 19.9))
+            .collect();
+        let share = boundary.iter().filter(|b| b.1).count() as f64 / boundary.len() as f64;
+        assert_eq!(
+            hidden_sides(&rect, &boundary, Shape::Cuboid, false, share),
+            [true, false, false, false]
+        );
+        let open: Vec<(DVec2, bool)> = boundary.iter().map(|b| (b.0, false)).collect();
+        assert_eq!(
+            hidden_sides(&rect, &open, Shape::Cuboid, false, 0.0),
+            [false; 4]
+        );
+        // A standing cylinder has no sides: partly hidden means hidden all round.
+        assert_eq!(
+            hidden_sides(&rect, &boundary, Shape::Cylinder, false, 0.1),
+            [true; 4]
+        );
+        assert_eq!(
+            hidden_sides(&rect, &boundary, Shape::Cylinder, false, 0.01),
+            [false; 4]
+        );
+    }
+
+    #[test]
+    fn completion_grows_only_a_hidden_side_and_moves_the_centre_away_from_it() {
+        // +x hidden: the 30 mm measured becomes the type's 50 mm, the centre moves
+        // 10 mm towards +x, and the visible -x edge stays where it was seen.
+        let mut c = cuboid([true, false, false, false]);
+        complete_from_type(&mut c, &pose_50x25(), false);
+        assert_eq!(c.size, DVec2::new(50.0, 25.0));
+        assert!((c.center - DVec2::new(10.0, 0.0)).length() < 1e-12);
+        assert_eq!(c.rect.half, DVec2::new(25.0, 12.5));
+        assert!((c.rect.local(DVec2::new(-15.0, 0.0)).x + 25.0).abs() < 1e-12);
+        // Nothing hidden: the measurement stands, even if it disagrees.
+        let mut c = cuboid([false; 4]);
+        complete_from_type(&mut c, &pose_50x25(), false);
+        assert_eq!(c.size, DVec2::new(30.0, 25.0));
+        assert_eq!(c.center, DVec2::ZERO);
+    }
+
+    #[test]
+    fn a_swapped_match_turns_the_axes_with_the_hidden_sides() {
+        // Measured 30 x 25 with -y hidden; the type's long side is the hidden one.
+        let mut c = cuboid([false, false, false, true]);
+        complete_from_type(&mut c, &pose_50x25(), true);
+        assert!((c.rect.axis - DVec2::Y).length() < 1e-12);
+        assert_eq!(c.hidden, [false, true, false, false]);
+        assert_eq!(c.size, DVec2::new(50.0, 30.0));
+        assert!(detection_yaw_deg(&c) > 89.9 && detection_yaw_deg(&c) <= 90.0);
+    }
+
+    #[test]
+    fn confidence_falls_with_the_match_error_and_without_a_match() {
+        let p = PerceptionParams::default();
+        let c = cuboid([false; 4]);
+        let exact = detection_confidence(&c, Some(0.0), true, &p);
+        let off = detection_confidence(&c, Some(p.match_tolerance_mm), true, &p);
+        let none = detection_confidence(&c, None, true, &p);
+        assert!((exact - 1.0).abs() < 1e-12, "{exact}");
+        assert!((off - 0.5).abs() < 1e-12, "{off}");
+        assert!((none - 0.4).abs() < 1e-12, "{none}");
+        assert_eq!(detection_confidence(&c, None, false, &p), exact);
     }
 }
