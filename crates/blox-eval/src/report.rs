@@ -186,6 +186,8 @@ fn columns_iii(r: &ConditionResult) -> Value {
     })
 }
 
+/// report.md: the batch's state, Table I, Tables II and III, the objects without a
+/// design and the files, one section each.
 #[allow(clippy::too_many_arguments)]
 fn markdown(
     dir: &Path,
@@ -199,6 +201,56 @@ fn markdown(
     files: &[String],
 ) -> String {
     let mut s = String::new();
+    batch_section(
+        &mut s,
+        dir,
+        list,
+        done,
+        failed.len(),
+        not_run,
+        designers,
+        files,
+    );
+    let _ = writeln!(s, "## Table I: recognizability\n");
+    match recog {
+        None => {
+            let _ = writeln!(
+                s,
+                "Not run yet: `bloxnet eval recognizability {} --n 5,10,15,20`.\n",
+                dir.display()
+            );
+        }
+        Some(r) => table_i_section(&mut s, r, files),
+    }
+    match constr {
+        None => {
+            let _ = writeln!(s, "## Tables II and III: constructability\n");
+            let _ = writeln!(
+                s,
+                "Not run yet: `bloxnet eval constructability {} --trials 10`.\n",
+                dir.display()
+            );
+        }
+        Some(c) => constructability_section(&mut s, c, files),
+    }
+    failed_section(&mut s, failed);
+    files_section(&mut s, files);
+    s
+}
+
+/// The title and the batch's state: objects and categories, designs finished,
+/// failed and not run, the designers, and the contact sheet when there is one.
+#[allow(clippy::too_many_arguments)]
+fn batch_section(
+    s: &mut String,
+    dir: &Path,
+    list: &ObjectList,
+    done: &[&DoneMarker],
+    failed: usize,
+    not_run: usize,
+    designers: &[String],
+    files: &[String],
+) {
     let _ = writeln!(s, "# bloxnet evaluation: `{}`\n", dir.display());
     let cats: Vec<String> = list
         .categories()
@@ -217,7 +269,7 @@ fn markdown(
         "**Designs finished: {} ({} stable at every step)**; failed: {}; not run yet: {}. Designer: {}.\n",
         done.len(),
         done.iter().filter(|m| m.stable).count(),
-        failed.len(),
+        failed,
         not_run,
         if designers.is_empty() {
             "-".to_owned()
@@ -228,233 +280,237 @@ fn markdown(
     if files.iter().any(|f| f == "contact_sheet.png") {
         let _ = writeln!(s, "![contact sheet](contact_sheet.png)\n");
     }
+}
 
-    let _ = writeln!(s, "## Table I: recognizability\n");
-    match recog {
-        None => {
+/// Table I (the judge's Top-1 accuracy and rankings against N, with chance), the
+/// failed judge calls, the call counts, Top-1 by category when there is more than
+/// one, and the plot.
+fn table_i_section(s: &mut String, r: &RecognizabilityReport, files: &[String]) {
+    let _ = writeln!(
+        s,
+        "Judge `{}` at `{}`, temperature 0, seed {}, {} repair(s) of an unreadable answer; {} designs, each shown with N labels (the true one and N-1 distractors from the list, shuffled). Average ranking is the mean rank of the true label (1 = best); relative ranking = average ranking / N. Chance: Top-1 100/N %, average ranking (N+1)/2.\n",
+        r.model, r.endpoint, r.seed, r.repairs, r.designs
+    );
+    let _ = writeln!(
+        s,
+        "| N | designs | Top-1 accuracy | average ranking | relative ranking | chance Top-1 | chance ranking | unparseable (rank N) |"
+    );
+    let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for m in &r.metrics {
+        let _ = writeln!(
+            s,
+            "| {} | {} | **{}** | {:.2} | {:.3} | {} | {:.1} | {} |",
+            m.n,
+            m.designs,
+            pct(m.top1_pct),
+            m.average_rank,
+            m.relative_rank,
+            pct(m.chance_top1_pct),
+            m.chance_average_rank,
+            m.unparseable
+        );
+    }
+    if r.errors > 0 {
+        let _ = writeln!(
+            s,
+            "\n**{} judge calls failed** and are not counted (see `{}`; run the command again to retry them).",
+            r.errors,
+            recognizability::RESULTS
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n{} calls, {} from the cache, {} HTTP requests.\n",
+        r.calls,
+        r.cache_hits,
+        r.http_requests.map_or("-".into(), |x| x.to_string())
+    );
+    if r.by_category.len() > 1 {
+        let _ = writeln!(s, "### Top-1 accuracy by category\n");
+        let heads: Vec<String> = r.ns.iter().map(|n| format!("N={n}")).collect();
+        let _ = writeln!(s, "| category | designs | {} |", heads.join(" | "));
+        let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(r.ns.len()));
+        for c in &r.by_category {
+            let cells: Vec<String> = c.metrics.iter().map(|m| pct(m.top1_pct)).collect();
             let _ = writeln!(
                 s,
-                "Not run yet: `bloxnet eval recognizability {} --n 5,10,15,20`.\n",
-                dir.display()
+                "| {} | {} | {} |",
+                c.category,
+                c.designs,
+                cells.join(" | ")
             );
         }
-        Some(r) => {
+        let _ = writeln!(s);
+    }
+    if files.iter().any(|f| f == "plots/top1_vs_n.png") {
+        let _ = writeln!(s, "![Top-1 against N](plots/top1_vs_n.png)\n");
+    }
+}
+
+/// Tables II and III and what explains them: why trials failed, the designs not
+/// (fully) evaluated, and the completion plot.
+fn constructability_section(s: &mut String, c: &ConstructabilityReport, files: &[String]) {
+    if c.table_ii {
+        table_ii_section(s, c);
+    }
+    if c.table_iii {
+        table_iii_section(s, c);
+    }
+    failure_reasons_section(s, c);
+    let errs: Vec<String> = c
+        .designs
+        .iter()
+        .filter_map(|d| d.error.as_ref().map(|e| format!("- {}: {e}", d.name)))
+        .collect();
+    if !errs.is_empty() {
+        let _ = writeln!(s, "Designs not (fully) evaluated:\n\n{}\n", errs.join("\n"));
+    }
+    if files.iter().any(|f| f == "plots/completion.png") {
+        let _ = writeln!(s, "![completion](plots/completion.png)\n");
+    }
+}
+
+/// Table II: the twin's tilt-plate assembly, one row a design and the mean.
+fn table_ii_section(s: &mut String, c: &ConstructabilityReport) {
+    let _ = writeln!(
+        s,
+        "## Table II: robot assembly in the digital twin\n\nTilt-plate reset, designs after perturbation redesign; {} trials per design, seed {} (`bloxnet assemble DESIGN --sim --trials {} --seed {}`). Means over designs.\n",
+        c.trials, c.seed, c.trials, c.seed
+    );
+    let _ = writeln!(
+        s,
+        "| design | blocks | blocks adjusted during reset | correct blocks placed | assemblies completed |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+    for d in &c.designs {
+        if let Some(r) = &d.table_ii {
             let _ = writeln!(
                 s,
-                "Judge `{}` at `{}`, temperature 0, seed {}, {} repair(s) of an unreadable answer; {} designs, each shown with N labels (the true one and N-1 distractors from the list, shuffled). Average ranking is the mean rank of the true label (1 = best); relative ranking = average ranking / N. Chance: Top-1 100/N %, average ranking (N+1)/2.\n",
-                r.model, r.endpoint, r.seed, r.repairs, r.designs
+                "| {} | {} | {} | {} | {} |",
+                d.name,
+                d.blocks,
+                pct(r.reset_adjusted_pct),
+                pct(r.placed_correct_pct),
+                pct(r.completion_pct)
             );
-            let _ = writeln!(
-                s,
-                "| N | designs | Top-1 accuracy | average ranking | relative ranking | chance Top-1 | chance ranking | unparseable (rank N) |"
-            );
-            let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---:|");
-            for m in &r.metrics {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | **{}** | {:.2} | {:.3} | {} | {:.1} | {} |",
-                    m.n,
-                    m.designs,
-                    pct(m.top1_pct),
-                    m.average_rank,
-                    m.relative_rank,
-                    pct(m.chance_top1_pct),
-                    m.chance_average_rank,
-                    m.unparseable
-                );
-            }
-            if r.errors > 0 {
-                let _ = writeln!(
-                    s,
-                    "\n**{} judge calls failed** and are not counted (see `{}`; run the command again to retry them).",
-                    r.errors,
-                    recognizability::RESULTS
-                );
-            }
-            let _ = writeln!(
-                s,
-                "\n{} calls, {} from the cache, {} HTTP requests.\n",
-                r.calls,
-                r.cache_hits,
-                r.http_requests.map_or("-".into(), |x| x.to_string())
-            );
-            if r.by_category.len() > 1 {
-                let _ = writeln!(s, "### Top-1 accuracy by category\n");
-                let heads: Vec<String> = r.ns.iter().map(|n| format!("N={n}")).collect();
-                let _ = writeln!(s, "| category | designs | {} |", heads.join(" | "));
-                let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(r.ns.len()));
-                for c in &r.by_category {
-                    let cells: Vec<String> = c.metrics.iter().map(|m| pct(m.top1_pct)).collect();
-                    let _ = writeln!(
-                        s,
-                        "| {} | {} | {} |",
-                        c.category,
-                        c.designs,
-                        cells.join(" | ")
-                    );
-                }
-                let _ = writeln!(s);
-            }
-            if files.iter().any(|f| f == "plots/top1_vs_n.png") {
-                let _ = writeln!(s, "![Top-1 against N](plots/top1_vs_n.png)\n");
-            }
         }
     }
+    if let Some(m) = &c.mean_table_ii {
+        let _ = writeln!(
+            s,
+            "| **mean ({} designs)** | | {} | {} | **{}** |",
+            m.designs,
+            pct(m.reset_adjusted_pct),
+            pct(m.placed_correct_pct),
+            pct(m.completion_pct)
+        );
+    }
+    let _ = writeln!(s);
+}
 
-    match constr {
-        None => {
-            let _ = writeln!(s, "## Tables II and III: constructability\n");
-            let _ = writeln!(
-                s,
-                "Not run yet: `bloxnet eval constructability {} --trials 10`.\n",
-                dir.display()
-            );
+/// Table III: each design without / with perturbation redesign, and the means.
+fn table_iii_section(s: &mut String, c: &ConstructabilityReport) {
+    let _ = writeln!(
+        s,
+        "## Table III: with and without perturbation redesign\n\nBlocks singulated in their final stable pose; {} trials per design, seed {} (`... --singulated [--no-redesign]`). Each cell: without / with redesign.\n",
+        c.trials, c.seed
+    );
+    let _ = writeln!(
+        s,
+        "| design | blocks | blocks moved by redesign | placed correct | end state | full completion |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|");
+    let pair = |a: Option<&ConditionResult>,
+                b: Option<&ConditionResult>,
+                f: fn(&ConditionResult) -> f64| {
+        format!(
+            "{} / {}",
+            a.map_or("-".into(), |r| pct(f(r))),
+            b.map_or("-".into(), |r| pct(f(r)))
+        )
+    };
+    for d in &c.designs {
+        let (a, b) = (
+            d.table_iii_as_designed.as_ref(),
+            d.table_iii_redesigned.as_ref(),
+        );
+        if a.is_none() && b.is_none() {
+            continue;
         }
-        Some(c) => {
-            if c.table_ii {
-                let _ = writeln!(
-                    s,
-                    "## Table II: robot assembly in the digital twin\n\nTilt-plate reset, designs after perturbation redesign; {} trials per design, seed {} (`bloxnet assemble DESIGN --sim --trials {} --seed {}`). Means over designs.\n",
-                    c.trials, c.seed, c.trials, c.seed
-                );
-                let _ = writeln!(
-                    s,
-                    "| design | blocks | blocks adjusted during reset | correct blocks placed | assemblies completed |"
-                );
-                let _ = writeln!(s, "|---|---:|---:|---:|---:|");
-                for d in &c.designs {
-                    if let Some(r) = &d.table_ii {
-                        let _ = writeln!(
-                            s,
-                            "| {} | {} | {} | {} | {} |",
-                            d.name,
-                            d.blocks,
-                            pct(r.reset_adjusted_pct),
-                            pct(r.placed_correct_pct),
-                            pct(r.completion_pct)
-                        );
-                    }
-                }
-                if let Some(m) = &c.mean_table_ii {
-                    let _ = writeln!(
-                        s,
-                        "| **mean ({} designs)** | | {} | {} | **{}** |",
-                        m.designs,
-                        pct(m.reset_adjusted_pct),
-                        pct(m.placed_correct_pct),
-                        pct(m.completion_pct)
-                    );
-                }
-                let _ = writeln!(s);
-            }
-            if c.table_iii {
-                let _ = writeln!(
-                    s,
-                    "## Table III: with and without perturbation redesign\n\nBlocks singulated in their final stable pose; {} trials per design, seed {} (`... --singulated [--no-redesign]`). Each cell: without / with redesign.\n",
-                    c.trials, c.seed
-                );
-                let _ = writeln!(
-                    s,
-                    "| design | blocks | blocks moved by redesign | placed correct | end state | full completion |"
-                );
-                let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|");
-                let pair = |a: Option<&ConditionResult>,
-                            b: Option<&ConditionResult>,
-                            f: fn(&ConditionResult) -> f64| {
-                    format!(
-                        "{} / {}",
-                        a.map_or("-".into(), |r| pct(f(r))),
-                        b.map_or("-".into(), |r| pct(f(r)))
-                    )
-                };
-                for d in &c.designs {
-                    let (a, b) = (
-                        d.table_iii_as_designed.as_ref(),
-                        d.table_iii_redesigned.as_ref(),
-                    );
-                    if a.is_none() && b.is_none() {
-                        continue;
-                    }
-                    let _ = writeln!(
-                        s,
-                        "| {} | {} | {} | {} | {} | {} |",
-                        d.name,
-                        d.blocks,
-                        d.redesign
-                            .as_ref()
-                            .map_or("-".into(), |r| r.blocks_moved.to_string()),
-                        pair(a, b, |r| r.placed_correct_pct),
-                        pair(a, b, |r| r.end_state_pct),
-                        pair(a, b, |r| r.completion_pct)
-                    );
-                }
-                let (a, b) = (
-                    c.mean_table_iii_as_designed.as_ref(),
-                    c.mean_table_iii_redesigned.as_ref(),
-                );
-                let mp = |f: fn(&crate::constructability::Means) -> f64| {
-                    format!(
-                        "{} / {}",
-                        a.map_or("-".into(), |m| pct(f(m))),
-                        b.map_or("-".into(), |m| pct(f(m)))
-                    )
-                };
-                let _ = writeln!(
-                    s,
-                    "| **mean ({} designs)** | | | {} | {} | **{}** |\n",
-                    a.or(b).map_or(0, |m| m.designs),
-                    mp(|m| m.placed_correct_pct),
-                    mp(|m| m.end_state_pct),
-                    mp(|m| m.completion_pct)
-                );
-            }
-            let reasons: Vec<String> = [
-                ("Table II", c.mean_table_ii.as_ref()),
-                (
-                    "Table III as designed",
-                    c.mean_table_iii_as_designed.as_ref(),
-                ),
-                ("Table III redesigned", c.mean_table_iii_redesigned.as_ref()),
-            ]
-            .into_iter()
-            .filter_map(|(name, m)| {
-                let m = m?;
-                let why: Vec<String> = m
-                    .failure_reasons
-                    .iter()
-                    .map(|(k, n)| format!("{k} {n}"))
-                    .collect();
-                Some(format!(
-                    "| {name} | {} | {} |",
-                    if why.is_empty() {
-                        "-".into()
-                    } else {
-                        why.join(", ")
-                    },
-                    m.trials_with_structure_contact
-                ))
-            })
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            d.name,
+            d.blocks,
+            d.redesign
+                .as_ref()
+                .map_or("-".into(), |r| r.blocks_moved.to_string()),
+            pair(a, b, |r| r.placed_correct_pct),
+            pair(a, b, |r| r.end_state_pct),
+            pair(a, b, |r| r.completion_pct)
+        );
+    }
+    let (a, b) = (
+        c.mean_table_iii_as_designed.as_ref(),
+        c.mean_table_iii_redesigned.as_ref(),
+    );
+    let mp = |f: fn(&crate::constructability::Means) -> f64| {
+        format!(
+            "{} / {}",
+            a.map_or("-".into(), |m| pct(f(m))),
+            b.map_or("-".into(), |m| pct(f(m)))
+        )
+    };
+    let _ = writeln!(
+        s,
+        "| **mean ({} designs)** | | | {} | {} | **{}** |\n",
+        a.or(b).map_or(0, |m| m.designs),
+        mp(|m| m.placed_correct_pct),
+        mp(|m| m.end_state_pct),
+        mp(|m| m.completion_pct)
+    );
+}
+
+/// Why trials failed, by condition (a table only when some condition has means).
+fn failure_reasons_section(s: &mut String, c: &ConstructabilityReport) {
+    let reasons: Vec<String> = [
+        ("Table II", c.mean_table_ii.as_ref()),
+        (
+            "Table III as designed",
+            c.mean_table_iii_as_designed.as_ref(),
+        ),
+        ("Table III redesigned", c.mean_table_iii_redesigned.as_ref()),
+    ]
+    .into_iter()
+    .filter_map(|(name, m)| {
+        let m = m?;
+        let why: Vec<String> = m
+            .failure_reasons
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
             .collect();
-            if !reasons.is_empty() {
-                let _ = writeln!(
-                    s,
-                    "Why trials failed (the twin's robot collides: a part that pushes the structure is `tool_hit_structure`):\n\n| condition | failed trials by reason | trials in which the robot touched the structure |\n|---|---|---:|\n{}\n",
-                    reasons.join("\n")
-                );
-            }
-            let errs: Vec<String> = c
-                .designs
-                .iter()
-                .filter_map(|d| d.error.as_ref().map(|e| format!("- {}: {e}", d.name)))
-                .collect();
-            if !errs.is_empty() {
-                let _ = writeln!(s, "Designs not (fully) evaluated:\n\n{}\n", errs.join("\n"));
-            }
-            if files.iter().any(|f| f == "plots/completion.png") {
-                let _ = writeln!(s, "![completion](plots/completion.png)\n");
-            }
-        }
+        Some(format!(
+            "| {name} | {} | {} |",
+            if why.is_empty() {
+                "-".into()
+            } else {
+                why.join(", ")
+            },
+            m.trials_with_structure_contact
+        ))
+    })
+    .collect();
+    if !reasons.is_empty() {
+        let _ = writeln!(
+            s,
+            "Why trials failed (the twin's robot collides: a part that pushes the structure is `tool_hit_structure`):\n\n| condition | failed trials by reason | trials in which the robot touched the structure |\n|---|---|---:|\n{}\n",
+            reasons.join("\n")
+        );
     }
+}
+
+/// The objects that got no design, each with its error on one line.
+fn failed_section(s: &mut String, failed: &[&FailureRecord]) {
     if !failed.is_empty() {
         let _ = writeln!(s, "## Objects without a design\n");
         for f in failed {
@@ -467,6 +523,10 @@ fn markdown(
         }
         let _ = writeln!(s);
     }
+}
+
+/// The files of the report and where the details are.
+fn files_section(s: &mut String, files: &[String]) {
     let _ = writeln!(s, "## Files\n");
     for f in files {
         let _ = writeln!(s, "- `{f}`");
@@ -476,7 +536,6 @@ fn markdown(
         "- `eval/*.json`: every query and every trial condition in full"
     );
     let _ = writeln!(s, "- `objects/<slug>/`: each object's run folder");
-    s
 }
 
 const BLUE: [u8; 3] = [40, 90, 200];
@@ -1047,5 +1106,76 @@ mod tests {
         keep(&many, "completion_bands.png");
         let green = many.pixels().filter(|p| p.0 == GREEN).count();
         assert!(green > 100, "{green}");
+    }
+
+    #[test]
+    fn table_iii_pairs_without_and_with_redesign_and_skips_unevaluated_designs() {
+        let mut c = report(3);
+        c.designs[1].table_iii_as_designed = None;
+        c.designs[2].table_iii_as_designed = None;
+        c.designs[2].table_iii_redesigned = None;
+        c.mean_table_iii_redesigned = Some(crate::constructability::Means {
+            designs: 2,
+            completion_pct: 100.0,
+            ..Default::default()
+        });
+        let mut s = String::new();
+        table_iii_section(&mut s, &c);
+        assert!(s.starts_with("## Table III"), "{s}");
+        assert!(s.contains("| thing 0 | 3 | - | 100.0% / 100.0% |"), "{s}");
+        assert!(s.contains("| thing 1 | 3 | - | - / 100.0% |"), "{s}");
+        assert!(
+            !s.contains("thing 2"),
+            "a design with neither condition: {s}"
+        );
+        assert!(
+            s.contains("| **mean (2 designs)** | | | - / 0.0% | - / 0.0% | **- / 100.0%** |"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn failure_reasons_appear_only_for_conditions_with_means() {
+        let mut c = report(2);
+        let mut s = String::new();
+        failure_reasons_section(&mut s, &c);
+        assert_eq!(s, "", "no means, no table");
+        let mut m = crate::constructability::Means {
+            designs: 2,
+            trials_with_structure_contact: 4,
+            ..Default::default()
+        };
+        m.failure_reasons.insert("tool_hit_structure".into(), 3);
+        m.failure_reasons.insert("dropped".into(), 1);
+        c.mean_table_iii_redesigned = Some(m);
+        c.mean_table_ii = Some(Default::default());
+        failure_reasons_section(&mut s, &c);
+        assert!(s.contains("| Table II | - | 0 |"), "{s}");
+        assert!(
+            s.contains("| Table III redesigned | dropped 1, tool_hit_structure 3 | 4 |"),
+            "{s}"
+        );
+        assert!(!s.contains("as designed"), "{s}");
+    }
+
+    #[test]
+    fn objects_without_a_design_get_their_error_on_one_line() {
+        let mut s = String::new();
+        failed_section(&mut s, &[]);
+        assert_eq!(s, "", "nothing failed, no section");
+        let f = FailureRecord {
+            name: "a thing".into(),
+            slug: "a-thing".into(),
+            category: "c".into(),
+            designer: "d".into(),
+            error: "it  broke\n   badly".into(),
+            reasons: vec![],
+            seconds: 1.0,
+        };
+        failed_section(&mut s, &[&f]);
+        assert_eq!(
+            s,
+            "## Objects without a design\n\n- a thing: it broke badly\n\n"
+        );
     }
 }
