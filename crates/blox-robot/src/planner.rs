@@ -820,12 +820,12 @@ pub fn yaw_turn(shape: Shape, ext: DVec3, cur: &DMat3, want: &DMat3) -> f64 {
 /// Plans the assembly of `design` (dropped: z set; `assignments` from
 /// `match_inventory`) from the blocks in `scene`.
 ///
-/// The stages, in order: read the tray ([`tray_blocks`]), check the build order
-/// ([`build_order`]), give each design block a tray block ([`assign_blocks`]),
-/// re-orient the blocks that lie wrong ([`Builder::reorient_blocks`]), pick and
-/// place each block ([`Builder::assemble_block`]), optionally reset the workcell
-/// ([`Builder::reset_workcell`]), and describe the blocks for the plan
-/// ([`plan_blocks`]).
+/// The stages, in order: read the tray (`tray_blocks`), check the build order
+/// (`build_order`), give each design block a tray block (`assign_blocks`),
+/// re-orient the blocks that lie wrong (`Builder::reorient_blocks`), pick and
+/// place each block (`Builder::assemble_block`), optionally reset the workcell
+/// (`Builder::reset_workcell`), and describe the blocks for the plan
+/// (`plan_blocks`).
 pub fn plan_assembly(
     design: &Design,
     assignments: &[Assignment],
