@@ -14,10 +14,94 @@ pub fn from_file<T>(
     convert: impl FnOnce(&Value) -> Result<T, Vec<Problem>>,
 ) -> Result<T, InputError> {
     let source = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        InputError::single(&source, Problem::new(format!("cannot read the file: {e}")))
-    })?;
+    let text = read_text(path)?;
     from_str(&text, &source, convert)
+}
+
+/// Largest input file read (64 MiB): a design or block set is a few kB, so anything
+/// near this is not one, and a device such as /dev/zero would otherwise never end.
+pub const MAX_FILE_BYTES: u64 = 64 << 20;
+
+/// The text of a regular file of at most [`MAX_FILE_BYTES`]; the error names the
+/// file and says what it is instead (a folder, a device, a FIFO, too large, not UTF-8).
+pub fn read_text(path: &Path) -> Result<String, InputError> {
+    let source = path.display().to_string();
+    read_bounded(path).map_err(|m| InputError::single(&source, Problem::new(m)))
+}
+
+fn read_bounded(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a device, a FIFO or a socket)"
+        };
+        return Err(format!(
+            "cannot read the file: it is {what}; give a JSON file"
+        ));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(format!(
+            "the file is {} MiB; input files may be at most {} MiB",
+            meta.len() >> 20,
+            MAX_FILE_BYTES >> 20
+        ));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| format!("cannot read the file: {e}"))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        // It grew while being read.
+        return Err(format!(
+            "the file is larger than {} MiB, the most an input file may be",
+            MAX_FILE_BYTES >> 20
+        ));
+    }
+    String::from_utf8(bytes)
+        .map_err(|e| format!("cannot read the file: it is not UTF-8 text ({e})"))
+}
+
+#[cfg(test)]
+mod read_tests {
+    use super::*;
+
+    /// Devices, FIFOs and folders are refused at once, before any read.
+    #[test]
+    fn only_regular_files_are_read() {
+        let e = read_text(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.contains("/dev/zero"), "{e}");
+        assert!(e.contains("not a regular file"), "{e}");
+        let dir = std::env::temp_dir().join(format!("blox-core-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert!(
+            read_text(&dir)
+                .unwrap_err()
+                .to_string()
+                .contains("a folder")
+        );
+        let fifo = dir.join("fifo");
+        let _ = std::fs::remove_file(&fifo);
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            // Opening a FIFO with no writer would block: it must not be opened.
+            let e = read_text(&fifo).unwrap_err().to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+        }
+        let file = dir.join("ok.json");
+        std::fs::write(&file, "[]").unwrap();
+        assert_eq!(read_text(&file).unwrap(), "[]");
+        std::fs::write(&file, [0xff, 0xfe]).unwrap();
+        assert!(
+            read_text(&file)
+                .unwrap_err()
+                .to_string()
+                .contains("not UTF-8")
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 /// Parses JSON text from `source` (a file name or a label) and converts it.

@@ -192,3 +192,15 @@ fn serve_and_assemble_bad_input_exits_2() {
     let o = run(&["assemble", s(&fixture("handmade/giraffe.json"))]);
     assert_eq!(o.code, 2, "{}", o.stderr);
 }
+
+/// A device is not a design: refused at once with exit 2 (it used to read forever).
+#[test]
+fn a_device_is_refused_quickly() {
+    let o = run(&["check", "/dev/zero"]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("/dev/zero") && o.stderr.contains("not a regular file"),
+        "{}",
+        o.stderr
+    );
+}
