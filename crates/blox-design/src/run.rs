@@ -590,6 +590,8 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
             _ => break,
         }
     }
+    let robust = current.robust();
+    let contender = current.contender(k);
     let Judged {
         checked,
         robustness,
@@ -598,7 +600,6 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
         front,
         rating,
     } = current;
-    let robust = robustness.as_ref().is_some_and(|r| r.robust);
     let mut design_out = checked.design.clone();
     design_out.name = Some(cfg.target.clone());
     design_out.metadata.insert("candidate".into(), json!(k));
@@ -655,15 +656,6 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     shared.done.lock().unwrap()[k] = Some(report.clone());
     write_report(&shared, None, None, "running")?;
     progress.candidate(k, &status);
-    let contender = iso.ok().map(|png| Contender {
-        index: k,
-        rating: rating.score,
-        stable: checked.stable(),
-        robust,
-        badness: checked.badness,
-        moved_blocks: checked.moved_blocks,
-        iso_png: Arc::new(png),
-    });
     let after = checked.final_poses(checked.design.blocks.len());
     Ok(Finished {
         report,

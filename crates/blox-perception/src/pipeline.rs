@@ -239,17 +239,15 @@ impl Spans {
     fn of(pix: &[u32], w: usize, bbox: [u32; 4]) -> Spans {
         let uv = |k: u32| (k as usize % w, k as usize / w);
         let rows = (bbox[3] - bbox[1] + 1) as usize;
-        let mut ext = vec![(u32::MAX, 0u32); rows];
-        for &k in pix {
-            let (u, v) = uv(k);
-            let e = &mut ext[v - bbox[1] as usize];
-            e.0 = e.0.min(u as u32);
-            e.1 = e.1.max(u as u32);
-        }
         let cols = (bbox[2] - bbox[0] + 1) as usize;
+        let mut ext = vec![(u32::MAX, 0u32); rows];
         let mut cext = vec![(u32::MAX, 0u32); cols];
         for &k in pix {
             let (u, v) = uv(k);
+            // The row's first and last column, and the column's first and last row.
+            let e = &mut ext[v - bbox[1] as usize];
+            e.0 = e.0.min(u as u32);
+            e.1 = e.1.max(u as u32);
             let e = &mut cext[u - bbox[0] as usize];
             e.0 = e.0.min(v as u32);
             e.1 = e.1.max(v as u32);
