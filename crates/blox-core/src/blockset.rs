@@ -103,9 +103,7 @@ impl BlockSet {
 fn read_type(name: &str, v: &Value, problems: &mut Vec<Problem>) -> Option<BlockType> {
     let ctx = Problem::new("").block_type(name);
     let Value::Object(obj) = v else {
-        let mut p = ctx;
-        p.message = format!("expected an object, got {}", type_name(v));
-        problems.push(p);
+        problems.push(ctx.message(format!("expected an object, got {}", type_name(v))));
         return None;
     };
     let f = Fields::new(obj, ctx);

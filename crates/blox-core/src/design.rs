@@ -24,6 +24,17 @@ const POSITION_RANGE: NumberRange = NumberRange {
     unit: " mm",
 };
 
+/// Largest yaw accepted (degrees, either sign): any angle can be written within one
+/// turn, so a million degrees is a mistake, and beyond it `f64` loses the fraction.
+pub const MAX_YAW_DEG: f64 = 1.0e6;
+
+const YAW_RANGE: NumberRange = NumberRange {
+    lo: -MAX_YAW_DEG,
+    lo_open: false,
+    hi: MAX_YAW_DEG,
+    unit: " degrees",
+};
+
 /// Default colour for blocks that give none (a neutral grey).
 pub const DEFAULT_COLOR: [f64; 4] = [0.7, 0.7, 0.7, 1.0];
 
@@ -254,7 +265,7 @@ fn read_block(index: usize, v: &Value, problems: &mut Vec<Problem>) -> Option<Bl
         Some(Position { x: x?, y: y?, z })
     });
     let yaw = if f.has("yaw") {
-        f.number("yaw", true, problems)
+        f.number_in("yaw", true, YAW_RANGE, problems)
     } else {
         Some(0.0)
     };

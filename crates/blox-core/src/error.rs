@@ -24,6 +24,25 @@ impl fmt::Display for BlockRef {
     }
 }
 
+/// Longest message kept in a problem (characters); the input's own text quoted in
+/// a message (a 10 000-character shape name, say) is cut, with its length said.
+const MAX_MESSAGE_CHARS: usize = 600;
+/// Problems listed when an input is shown as text.
+const MAX_PROBLEMS_SHOWN: usize = 20;
+/// Longest block name, type name or field path kept in a problem.
+const MAX_NAME_CHARS: usize = 80;
+
+/// `s` cut to `max` characters with the number of characters left out, so that a
+/// message quoting input stays readable.
+pub fn shorten(s: String, max: usize) -> String {
+    let n = s.chars().count();
+    if n <= max {
+        return s;
+    }
+    let head: String = s.chars().take(max).collect();
+    format!("{head}... ({} more characters)", n - max)
+}
+
 /// One thing wrong with an input.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Problem {
@@ -49,23 +68,28 @@ impl Problem {
             block: None,
             block_type: None,
             field: None,
-            message: message.into(),
+            message: shorten(message.into(), MAX_MESSAGE_CHARS),
             allowed: None,
         }
     }
     pub fn block(mut self, index: usize, name: Option<&str>) -> Self {
         self.block = Some(BlockRef {
             index,
-            name: name.map(str::to_owned),
+            name: name.map(|n| shorten(n.to_owned(), MAX_NAME_CHARS)),
         });
         self
     }
     pub fn block_type(mut self, name: &str) -> Self {
-        self.block_type = Some(name.to_owned());
+        self.block_type = Some(shorten(name.to_owned(), MAX_NAME_CHARS));
         self
     }
     pub fn field(mut self, field: impl Into<String>) -> Self {
-        self.field = Some(field.into());
+        self.field = Some(shorten(field.into(), MAX_NAME_CHARS));
+        self
+    }
+    /// The same problem with another message (shortened as in [`Problem::new`]).
+    pub fn message(mut self, message: impl Into<String>) -> Self {
+        self.message = shorten(message.into(), MAX_MESSAGE_CHARS);
         self
     }
     pub fn allowed(mut self, allowed: impl Into<String>) -> Self {
@@ -146,8 +170,16 @@ impl fmt::Display for InputError {
             [one] => write!(f, "{}: {}", self.source, one),
             many => {
                 write!(f, "{}: {} problems:", self.source, many.len())?;
-                for p in many {
+                // A list of 5000 wrong numbers needs its first lines, not all.
+                for p in many.iter().take(MAX_PROBLEMS_SHOWN) {
                     write!(f, "\n  - {p}")?;
+                }
+                if many.len() > MAX_PROBLEMS_SHOWN {
+                    write!(
+                        f,
+                        "\n  ... and {} more (--json lists every one)",
+                        many.len() - MAX_PROBLEMS_SHOWN
+                    )?;
                 }
                 Ok(())
             }

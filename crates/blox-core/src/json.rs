@@ -25,11 +25,29 @@ pub const MAX_FILE_BYTES: u64 = 64 << 20;
 /// The text of a regular file of at most [`MAX_FILE_BYTES`]; the error names the
 /// file and says what it is instead (a folder, a device, a FIFO, too large, not UTF-8).
 pub fn read_text(path: &Path) -> Result<String, InputError> {
-    let source = path.display().to_string();
-    read_bounded(path).map_err(|m| InputError::single(&source, Problem::new(m)))
+    let bytes = read_bytes(path)?;
+    String::from_utf8(bytes).map_err(|e| {
+        InputError::single(
+            path.display().to_string(),
+            Problem::new(format!("cannot read the file: it is not UTF-8 text ({e})")),
+        )
+    })
 }
 
-fn read_bounded(path: &Path) -> Result<String, String> {
+/// The bytes of a regular file of at most [`MAX_FILE_BYTES`] (pictures, models);
+/// refused like [`read_text`], before anything is opened.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>, InputError> {
+    read_bytes_at_most(path, MAX_FILE_BYTES)
+}
+
+/// [`read_bytes`] with another bound, for the few inputs that are larger by nature
+/// (a neural model's weights).
+pub fn read_bytes_at_most(path: &Path, max_bytes: u64) -> Result<Vec<u8>, InputError> {
+    read_bounded(path, max_bytes)
+        .map_err(|m| InputError::single(path.display().to_string(), Problem::new(m)))
+}
+
+fn read_bounded(path: &Path, max_bytes: u64) -> Result<Vec<u8>, String> {
     use std::io::Read;
     let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
     if !meta.is_file() {
@@ -38,30 +56,27 @@ fn read_bounded(path: &Path) -> Result<String, String> {
         } else {
             "not a regular file (a device, a FIFO or a socket)"
         };
-        return Err(format!(
-            "cannot read the file: it is {what}; give a JSON file"
-        ));
+        return Err(format!("cannot read the file: it is {what}; give a file"));
     }
-    if meta.len() > MAX_FILE_BYTES {
+    if meta.len() > max_bytes {
         return Err(format!(
             "the file is {} MiB; input files may be at most {} MiB",
             meta.len() >> 20,
-            MAX_FILE_BYTES >> 20
+            max_bytes >> 20
         ));
     }
     let mut bytes = Vec::new();
     std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .and_then(|f| f.take(max_bytes + 1).read_to_end(&mut bytes))
         .map_err(|e| format!("cannot read the file: {e}"))?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
+    if bytes.len() as u64 > max_bytes {
         // It grew while being read.
         return Err(format!(
             "the file is larger than {} MiB, the most an input file may be",
-            MAX_FILE_BYTES >> 20
+            max_bytes >> 20
         ));
     }
-    String::from_utf8(bytes)
-        .map_err(|e| format!("cannot read the file: it is not UTF-8 text ({e})"))
+    Ok(bytes)
 }
 
 #[cfg(test)]
@@ -166,10 +181,10 @@ impl<'a> Fields<'a> {
     }
 
     pub fn problem(&self, key: &str, message: impl Into<String>) -> Problem {
-        let mut p = self.context.clone();
-        p.field = Some(format!("{}{}", self.prefix, key));
-        p.message = message.into();
-        p
+        self.context
+            .clone()
+            .field(format!("{}{}", self.prefix, key))
+            .message(message)
     }
 
     pub fn has(&self, key: &str) -> bool {
@@ -207,7 +222,7 @@ impl<'a> Fields<'a> {
             Some(x)
         } else {
             problems.push(
-                self.problem(key, format!("{x} is out of range"))
+                self.problem(key, format!("{} is out of range", show_number(x)))
                     .allowed(range.describe()),
             );
             None
@@ -263,6 +278,47 @@ impl NumberRange {
     }
     pub fn describe(&self) -> String {
         let open = if self.lo_open { "greater than" } else { "from" };
-        format!("{open} {} up to {}{}", self.lo, self.hi, self.unit)
+        format!(
+            "{open} {} up to {}{}",
+            show_number(self.lo),
+            show_number(self.hi),
+            self.unit
+        )
+    }
+}
+
+/// A number for a message: at most 4 decimals, and large or tiny magnitudes in
+/// scientific notation, so that 1e308 is not echoed as 309 digits.
+pub fn show_number(x: f64) -> String {
+    let a = x.abs();
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if a != 0.0 && !(1e-4..1e7).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let s = format!("{x:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_owned()
+    } else {
+        s.to_owned()
+    }
+}
+
+#[cfg(test)]
+mod show_number_tests {
+    use super::show_number;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(show_number(1e308), "1.000e308");
+        assert_eq!(show_number(-2.5e-9), "-2.500e-9");
+        assert_eq!(show_number(1000.0), "1000");
+        assert_eq!(show_number(-1000.0), "-1000");
+        assert_eq!(show_number(12.345678), "12.3457");
+        assert_eq!(show_number(0.0), "0");
+        assert_eq!(show_number(-0.00001), "-1.000e-5");
+        assert_eq!(show_number(1_000_000.0), "1000000");
     }
 }

@@ -100,7 +100,8 @@ pub enum ObjectsError {
     #[error(
         "colors: {0} (allowed: a list of {{\"color\": \"#RRGGBB\", \"z\"?: [lo, hi], \"x\"?: [lo, hi]}})"
     )]
-    ColorsShape(#[source] serde_json::Error),
+    /// serde's message, shortened (it quotes the offending value whole).
+    ColorsShape(String),
     #[error("{}", .0.join("; "))]
     BadColors(Vec<String>),
     #[error("objects.json: {0}")]
@@ -119,7 +120,10 @@ pub enum ObjectsError {
 pub fn parse_hex(s: &str) -> Result<[f64; 4], ObjectsError> {
     let h = s.trim().trim_start_matches('#');
     if h.len() != 6 || !h.chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(ObjectsError::BadColour(s.to_owned()));
+        return Err(ObjectsError::BadColour(crate::error::shorten(
+            s.to_owned(),
+            40,
+        )));
     }
     let byte = |i: usize| u8::from_str_radix(&h[i..i + 2], 16).expect("checked hex") as f64 / 255.0;
     Ok([byte(0), byte(2), byte(4), 1.0])
@@ -154,8 +158,8 @@ pub fn parse_colors(v: &Value) -> Result<Vec<ColorRegion>, ObjectsError> {
     if v.is_null() {
         return Ok(Vec::new());
     }
-    let regions: Vec<ColorRegion> =
-        serde_json::from_value(v.clone()).map_err(ObjectsError::ColorsShape)?;
+    let regions: Vec<ColorRegion> = serde_json::from_value(v.clone())
+        .map_err(|e| ObjectsError::ColorsShape(crate::error::shorten(e.to_string(), 300)))?;
     let problems = validate(&regions);
     if problems.is_empty() {
         Ok(regions)

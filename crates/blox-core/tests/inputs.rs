@@ -169,6 +169,38 @@ fn a_block_ten_metres_away_is_refused() {
     assert!(p.allowed.as_deref().unwrap().contains("1000"), "{p}");
 }
 
+/// A yaw of 1e300 degrees was taken silently and a position of 1e308 echoed as 309
+/// digits: both are refused with the range, and the number is shown short.
+#[test]
+fn huge_numbers_are_refused_with_the_range_and_shown_short() {
+    let e = design_err(&one_block(&format!(
+        r#"{CUBE}, "position": {{"x": 1e308, "y": 0}}, "yaw": 1e300"#
+    )));
+    let fields: Vec<_> = e
+        .problems
+        .iter()
+        .filter_map(|p| p.field.as_deref())
+        .collect();
+    assert_eq!(fields, ["position.x", "yaw"], "{e}");
+    let text = e.to_string();
+    assert!(text.contains("1.000e308 is out of range"), "{text}");
+    assert!(text.contains("1.000e300 is out of range"), "{text}");
+    assert!(
+        text.contains("from -1000000 up to 1000000 degrees"),
+        "{text}"
+    );
+    assert!(text.len() < 600, "the message stays short: {text}");
+    // Large yaws within the range are still read as they are (several turns).
+    let ok = Design::from_json_str(
+        &one_block(&format!(
+            r#"{CUBE}, "position": {{"x": 0, "y": 0}}, "yaw": 7200.5"#
+        )),
+        "t.json",
+    )
+    .unwrap();
+    assert_eq!(ok.blocks[0].yaw, 7200.5);
+}
+
 #[test]
 fn empty_design_and_bad_sizes() {
     assert!(design_err("[]").to_string().contains("no blocks"));

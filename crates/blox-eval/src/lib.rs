@@ -49,6 +49,10 @@ pub enum EvalError {
     /// Something the user gave is wrong (exit code 2 in the CLI).
     #[error("{0}")]
     Input(String),
+    /// A file that is refused before it is parsed (not a regular file, too large,
+    /// not UTF-8); the message names it.
+    #[error("{0}")]
+    Refused(#[from] blox_core::InputError),
     /// A picture could not be drawn or written (the drawing code reports it as text).
     #[error("{0}")]
     Io(String),
@@ -194,7 +198,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
 
 /// Reads a JSON file of ours into `T`.
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, EvalError> {
-    let text = std::fs::read_to_string(path).map_err(|e| EvalError::file("read", path, e))?;
+    let text = blox_core::json::read_text(path)?;
     serde_json::from_str(&text).map_err(|source| EvalError::Unreadable {
         path: path.to_owned(),
         source,

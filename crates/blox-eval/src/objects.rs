@@ -24,6 +24,19 @@ pub struct ObjectList {
     slugs: HashMap<String, usize>,
 }
 
+/// Longest object name (characters): a name becomes a folder and goes into prompts.
+const MAX_NAME_CHARS: usize = 100;
+
+fn check_name_length(entry: usize, name: &str) -> Result<(), String> {
+    let n = name.chars().count();
+    if n > MAX_NAME_CHARS {
+        return Err(format!(
+            "entry {entry}: the name has {n} characters; names may have at most {MAX_NAME_CHARS}"
+        ));
+    }
+    Ok(())
+}
+
 impl ObjectList {
     /// The shipped 200-object list (`data/objects.json`).
     pub fn builtin() -> ObjectList {
@@ -32,7 +45,7 @@ impl ObjectList {
     }
 
     pub fn from_file(path: &Path) -> Result<ObjectList, EvalError> {
-        let text = std::fs::read_to_string(path).map_err(|e| EvalError::file("read", path, e))?;
+        let text = blox_core::json::read_text(path)?;
         ObjectList::parse(&text, &path.display().to_string())
     }
 
@@ -59,6 +72,7 @@ impl ObjectList {
                     let name = item["name"]
                         .as_str()
                         .ok_or_else(|| bad(format!("entry {i} has no \"name\" string")))?;
+                    check_name_length(i, name).map_err(bad)?;
                     let aliases = match &item["aliases"] {
                         Value::Null => Vec::new(),
                         Value::Array(a) => a
@@ -91,6 +105,7 @@ impl ObjectList {
                 }
                 _ => return Err(bad(format!("entry {i} is neither an object nor a name"))),
             };
+            check_name_length(i, &o.name).map_err(bad)?;
             if o.name.is_empty() || slug(&o.name).is_empty() {
                 return Err(bad(format!(
                     "entry {i} has an empty name (or one without letters or digits)"

@@ -314,7 +314,7 @@ pub async fn run_recognizability(
             continue;
         };
         let path = object_dir(dir, &o.slug()).join(&m.iso);
-        let png = std::fs::read(&path).map_err(|e| EvalError::file("read", &path, e))?;
+        let png = blox_core::json::read_bytes(&path)?;
         let png = Arc::new(png);
         for &n in &opts.ns {
             work.push((i, make_query(list, i, n, opts.seed)?, png.clone()));

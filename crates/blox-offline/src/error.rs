@@ -19,6 +19,10 @@ pub enum OfflineError {
         #[source]
         source: std::io::Error,
     },
+    /// A file of the user's that is refused before it is parsed (not a regular
+    /// file, too large, not UTF-8).
+    #[error("{0}")]
+    Input(#[from] blox_core::InputError),
     /// An icon set (named by `origin`) is not JSON.
     #[error("{origin}: not JSON ({source})")]
     NotJson {

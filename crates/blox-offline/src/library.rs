@@ -233,11 +233,7 @@ impl Library {
             .collect();
         files.sort();
         for f in files {
-            let text = std::fs::read_to_string(&f).map_err(|source| OfflineError::Io {
-                action: "read",
-                path: f.clone(),
-                source,
-            })?;
+            let text = blox_core::json::read_text(&f)?;
             lib.add(IconSet::from_json_str(&text, &f.display().to_string())?);
         }
         Ok(lib)

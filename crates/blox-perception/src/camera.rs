@@ -10,11 +10,16 @@
 
 use crate::error::PerceptionError;
 use crate::tray::Tray;
+use blox_core::json::show_number;
 use blox_core::{InputError, Problem};
 use blox_render::PinholeCamera;
 use glam::{DMat3, DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Largest focal length accepted (pixels): a million is a telescope, not a camera
+/// over a tray, and beyond it the projection loses precision.
+const MAX_FOCAL_PX: f64 = 1.0e6;
 
 /// Largest accepted image side (pixels): anything bigger is a mistake.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
@@ -102,9 +107,7 @@ impl CameraModel {
     /// Reads and validates a camera file; also returns the tray and depth scale it holds.
     pub fn from_file(path: &Path) -> Result<(CameraModel, CameraFile), PerceptionError> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            PerceptionError::input(&source, Problem::new(format!("cannot read the file: {e}")))
-        })?;
+        let text = blox_core::json::read_text(path)?;
         CameraModel::from_json_str(&text, &source)
     }
 
@@ -129,7 +132,7 @@ impl CameraModel {
         {
             return Err(PerceptionError::input(
                 source,
-                Problem::new(format!("{s} is not a positive number"))
+                Problem::new(format!("{} is not a positive number", show_number(s)))
                     .field("depth_units_per_mm")
                     .allowed("e.g. 1 (depth PNG in mm) or 10 (in 0.1 mm)"),
             ));
@@ -141,11 +144,14 @@ impl CameraModel {
     pub fn from_spec(f: &CameraFile) -> Result<CameraModel, Vec<Problem>> {
         let mut problems = Vec::new();
         for (name, v) in [("fx", f.fx), ("fy", f.fy)] {
-            if !(v.is_finite() && v > 0.0) {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_FOCAL_PX) {
                 problems.push(
-                    Problem::new(format!("{v} is not a positive focal length (pixels)"))
-                        .field(name)
-                        .allowed("a positive number, e.g. 900"),
+                    Problem::new(format!(
+                        "{} is not a positive focal length (pixels)",
+                        show_number(v)
+                    ))
+                    .field(name)
+                    .allowed(format!("a positive number up to {MAX_FOCAL_PX}, e.g. 900")),
                 );
             }
         }

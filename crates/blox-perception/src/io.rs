@@ -7,9 +7,25 @@ use blox_core::Problem;
 use image::{ImageBuffer, Luma};
 use std::path::Path;
 
+/// Decodes a picture read through the bounded reader (a regular file of at most
+/// 64 MiB); the decoder's own limits bound what its pixels may take.
+fn decode_image(path: &Path) -> Result<image::DynamicImage, String> {
+    let bytes = blox_core::json::read_bytes(path).map_err(|e| {
+        e.problems
+            .first()
+            .map(|p| p.message.clone())
+            .unwrap_or_else(|| e.to_string())
+    })?;
+    image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?
+        .decode()
+        .map_err(|e| e.to_string())
+}
+
 /// Reads a colour PNG (any colour type is converted to RGB8): `(width, height, rgb)`.
 pub fn read_rgb_png(path: &Path) -> Result<(u32, u32, Vec<u8>), PerceptionError> {
-    let img = image::open(path).map_err(|e| {
+    let img = decode_image(path).map_err(|e| {
         PerceptionError::input(
             path.display().to_string(),
             Problem::new(format!("cannot read the colour image: {e}")).allowed("a PNG file"),
@@ -34,7 +50,7 @@ pub fn read_depth_png(
             .allowed("units per mm, e.g. 1 or 10"),
         ));
     }
-    let img = image::open(path).map_err(|e| {
+    let img = decode_image(path).map_err(|e| {
         PerceptionError::input(
             &source,
             Problem::new(format!("cannot read the depth image: {e}"))

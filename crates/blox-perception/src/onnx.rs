@@ -25,6 +25,9 @@ use ort::session::Session;
 use ort::value::{Tensor, ValueType};
 use std::path::Path;
 
+/// Largest model file read (2 GiB, protobuf's own limit for one ONNX file).
+pub const MAX_MODEL_BYTES: u64 = 2 << 30;
+
 /// A loaded segmentation model.
 pub struct OnnxSegmenter {
     session: Session,
@@ -67,12 +70,7 @@ impl OnnxSegmenter {
     /// Loads ONNX Runtime (`library`, else `ORT_DYLIB_PATH`, else the system's) and
     /// the model file.
     pub fn new(model: &Path, library: Option<&Path>) -> Result<Self, PerceptionError> {
-        let bytes = std::fs::read(model).map_err(|e| {
-            PerceptionError::input(
-                model.display().to_string(),
-                Problem::new(format!("cannot read the ONNX model: {e}")),
-            )
-        })?;
+        let bytes = blox_core::json::read_bytes_at_most(model, MAX_MODEL_BYTES)?;
         Self::from_bytes(&bytes, library)
     }
 

@@ -2,7 +2,7 @@
 //! inner edge of its walls in world x/y. Heights in the pipeline are measured from
 //! this floor; points outside the outline (walls, table) are ignored.
 
-use blox_core::Problem;
+use blox_core::{InputError, Problem};
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +49,28 @@ impl Default for Tray {
     }
 }
 
+/// What a tray file may hold, for errors.
+const TRAY_ALLOWED: &str = "{\"floor_z_mm\": 0, \"outline_mm\": [[x, y], ...]} or {\"plane\": {\"normal\": [..], \"point_mm\": [..]}, ...}";
+
 impl Tray {
+    /// Reads and validates a tray file (bounded like every input file).
+    pub fn from_file(path: &std::path::Path) -> Result<Tray, InputError> {
+        let text = blox_core::json::read_text(path)?;
+        Tray::from_json_str(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates tray JSON; `source` names it in errors.
+    pub fn from_json_str(text: &str, source: &str) -> Result<Tray, InputError> {
+        let tray: Tray = serde_json::from_str(text).map_err(|e| {
+            InputError::single(
+                source,
+                Problem::new(format!("not a tray file: {e}")).allowed(TRAY_ALLOWED),
+            )
+        })?;
+        tray.validate().map_err(|p| InputError::new(source, p))?;
+        Ok(tray)
+    }
+
     /// An axis-aligned rectangular tray centred at `(cx, cy)` with inner size `w x h`.
     pub fn rectangle(cx: f64, cy: f64, w: f64, h: f64, floor_z_mm: f64) -> Tray {
         let (a, b) = (w / 2.0, h / 2.0);
@@ -74,9 +95,12 @@ impl Tray {
         }
         if !(self.margin_mm.is_finite() && self.margin_mm >= 0.0) {
             problems.push(
-                Problem::new(format!("{} is not a length", self.margin_mm))
-                    .field("margin_mm")
-                    .allowed("0 or more mm"),
+                Problem::new(format!(
+                    "{} is not a length",
+                    blox_core::json::show_number(self.margin_mm)
+                ))
+                .field("margin_mm")
+                .allowed("0 or more mm"),
             );
         }
         if let Some(p) = &self.plane {

@@ -192,12 +192,7 @@ impl Op {
 impl Plan {
     pub fn from_file(path: &Path) -> Result<Plan, blox_core::InputError> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            blox_core::InputError::single(
-                &source,
-                blox_core::Problem::new(format!("cannot read the file: {e}")),
-            )
-        })?;
+        let text = blox_core::json::read_text(path)?;
         Plan::from_json_str(&text, &source)
     }
 

@@ -13,10 +13,15 @@
 use crate::kinematics::{DhParams, JointLimits, Joints, Ur};
 use crate::math::{MM_PER_M, Pose, PoseSpec, rot_z};
 use blox_core::error::json_syntax_problem;
+use blox_core::json::show_number;
 use blox_core::{InputError, Problem};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Largest length in a workcell file (mm): the cell is a few metres across, so a
+/// longer tool or offset is a unit mistake.
+const MAX_LENGTH_MM: f64 = 10_000.0;
 
 /// The default workcell shipped with the project (fixtures/workcell/default.json).
 pub const DEFAULT_WORKCELL_JSON: &str = include_str!("../../../fixtures/workcell/default.json");
@@ -221,9 +226,7 @@ fn v3(a: [f64; 3]) -> DVec3 {
 impl Workcell {
     pub fn from_file(path: &Path) -> Result<Workcell, InputError> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            InputError::single(&source, Problem::new(format!("cannot read the file: {e}")))
-        })?;
+        let text = blox_core::json::read_text(path)?;
         Workcell::from_json_str(&text, &source)
     }
 
@@ -246,11 +249,12 @@ impl Workcell {
     pub fn validate(&self) -> Vec<Problem> {
         let mut p = Vec::new();
         let mut positive = |field: &str, v: f64| {
-            if !(v.is_finite() && v > 0.0) {
+            // A tool ten metres long is a unit mistake, not a tool.
+            if !(v.is_finite() && v > 0.0 && v <= MAX_LENGTH_MM) {
                 p.push(
-                    Problem::new(format!("must be a positive number, got {v}"))
+                    Problem::new(format!("must be a positive number, got {}", show_number(v)))
                         .field(field)
-                        .allowed("> 0"),
+                        .allowed(format!("> 0 and at most {MAX_LENGTH_MM} mm")),
                 );
             }
         };
@@ -294,17 +298,23 @@ impl Workcell {
         for (i, [lo, hi]) in self.robot.joint_limits_deg.iter().enumerate() {
             if !(lo < hi && *lo >= -360.0 && *hi <= 360.0) {
                 p.push(
-                    Problem::new(format!("joint {} has limits [{lo}, {hi}] deg", i + 1))
-                        .field(format!("robot.joint_limits_deg[{i}]"))
-                        .allowed("lower < upper, within [-360, 360] (the UR5e's hardware range)"),
+                    Problem::new(format!(
+                        "joint {} has limits [{}, {}] deg",
+                        i + 1,
+                        show_number(*lo),
+                        show_number(*hi)
+                    ))
+                    .field(format!("robot.joint_limits_deg[{i}]"))
+                    .allowed("lower < upper, within [-360, 360] (the UR5e's hardware range)"),
                 );
             }
             let h = self.robot.home_joints_deg[i];
             if h < *lo || h > *hi {
                 p.push(
                     Problem::new(format!(
-                        "home joint {} is {h} deg, outside its limits",
-                        i + 1
+                        "home joint {} is {} deg, outside its limits",
+                        i + 1,
+                        show_number(h)
                     ))
                     .field(format!("robot.home_joints_deg[{i}]")),
                 );

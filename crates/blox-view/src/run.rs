@@ -49,7 +49,7 @@ impl Which {
 }
 
 fn read_json(path: &Path) -> Option<Value> {
-    let text = std::fs::read_to_string(path).ok()?;
+    let text = blox_core::json::read_text(path).ok()?;
     serde_json::from_str(&text).ok()
 }
 
@@ -70,8 +70,14 @@ impl RunFolderView {
             }));
         }
         let report = dir.join("report.json");
-        let text = std::fs::read_to_string(&report)
-            .map_err(|e| not(format!("cannot read report.json: {e} ({hint})")))?;
+        let text = blox_core::json::read_text(&report).map_err(|e| {
+            let why = e
+                .problems
+                .first()
+                .map(|p| p.message.clone())
+                .unwrap_or_default();
+            not(format!("report.json: {why} ({hint})"))
+        })?;
         let v: Value = serde_json::from_str(&text)
             .map_err(|e| not(format!("report.json is not valid JSON: {e}")))?;
         if !v.get("candidates").is_some_and(Value::is_array) {

@@ -73,7 +73,7 @@ pub fn read_frame_files(
 ) -> Result<(RgbdFrame, CameraModel, Tray), CliError> {
     let (camera, cam_file) = CameraModel::from_file(camera).map_err(input)?;
     let tray = match tray {
-        Some(p) => read_tray(p)?,
+        Some(p) => Tray::from_file(p)?,
         None => cam_file.tray.clone().unwrap_or(default_tray),
     };
     let scale = depth_scale.or(cam_file.depth_units_per_mm).unwrap_or(1.0);
@@ -156,27 +156,6 @@ pub fn run(args: &PerceiveArgs) -> Result<i32, CliError> {
 fn print_out(text: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stdout().lock(), "{text}");
-}
-
-fn read_tray(p: &Path) -> Result<Tray, CliError> {
-    let source = p.display().to_string();
-    let text = std::fs::read_to_string(p).map_err(|e| {
-        CliError::Input(blox_core::InputError::single(
-            &source,
-            blox_core::Problem::new(format!("cannot read the file: {e}")),
-        ))
-    })?;
-    let tray: Tray = serde_json::from_str(&text).map_err(|e| {
-        CliError::Input(blox_core::InputError::single(
-            &source,
-            blox_core::Problem::new(format!("not a tray file: {e}")).allowed(
-                "{\"floor_z_mm\": 0, \"outline_mm\": [[x, y], ...]} or {\"plane\": {\"normal\": [..], \"point_mm\": [..]}, ...}",
-            ),
-        ))
-    })?;
-    tray.validate()
-        .map_err(|p| CliError::Input(blox_core::InputError::new(&source, p)))?;
-    Ok(tray)
 }
 
 fn print_table(args: &PerceiveArgs, r: &PerceptionReport) {

@@ -108,8 +108,7 @@ fn source_of(lib: &Library, name: &str) -> String {
 pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
     match cmd {
         SilhouettesCommand::Import { file, dir, json } => {
-            let text = std::fs::read_to_string(file)
-                .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", file.display())))?;
+            let text = blox_core::json::read_text(file)?;
             let set = IconSet::from_json_str(&text, &file.display().to_string())
                 .map_err(CliError::usage)?;
             // Refuse a set whose drawings cannot be read, before it is stored.
