@@ -87,6 +87,8 @@ fn header(out: &mut String, plan: &Plan, title: &str) {
         list(&[t[0] / MM_PER_M, t[1] / MM_PER_M, t[2] / MM_PER_M])
     );
     let _ = writeln!(out, "  set_payload({})", f6(w.tool.payload_kg));
+    // The step register still holds the last program's step: 0 until this one's first.
+    let _ = writeln!(out, "  write_output_integer_register({REG_STEP}, 0)");
     let _ = writeln!(
         out,
         "  write_output_integer_register({REG_STATUS}, {STATUS_RUNNING})"
@@ -286,13 +288,15 @@ pub fn program_for(plan: &Plan, steps: &[Step], what: &str) -> String {
         steps.first().map(|s| s.n).unwrap_or(0),
         steps.last().map(|s| s.n).unwrap_or(0),
     );
+    // A resumed plan keeps its step numbers: the total is the last one.
+    let total = plan.steps.iter().map(|s| s.n).max().unwrap_or(0);
     header(
         &mut out,
         plan,
-        &format!("{what}: steps {a} to {b} of {}", plan.steps.len()),
+        &format!("{what}: steps {a} to {b} of {total}"),
     );
     for s in steps {
-        step_body(&mut out, &plan.workcell, s, plan.steps.len());
+        step_body(&mut out, &plan.workcell, s, total);
     }
     footer(&mut out);
     out

@@ -11,14 +11,19 @@
 //! stop, a program that reports a failure (no contact in a guarded descent), a
 //! program that stops early or does not start, a lost connection (no RTDE data
 //! for `data_timeout`), a segment taking longer than `program_timeout`, or a
-//! capture hook that says stop (the new frame disagrees with the plan). On
-//! every abnormal end it sends the dashboard `stop` (best effort) so a paused
-//! program cannot be resumed by accident, and it never clears a stop or resumes by
-//! itself. The report says what happened, the last step, and the last robot state.
+//! capture hook that says stop (the new frame disagrees with the plan), an RTDE
+//! stream that stalls (the connection open, no data). On every abnormal end it
+//! sends the dashboard `stop` (best effort) so a paused program cannot be resumed
+//! by accident, and it never clears a stop, never issues `play` and never sends a
+//! program twice. The report says what happened, the last step, the steps
+//! complete and the blocks placed ([`crate::state::Progress`]), which programs
+//! were sent, and the last robot state; [`resume_run`] continues a run from its
+//! state report with a new program for the rest.
 
 use crate::dashboard::{self, Dashboard};
 use crate::rtde::{self, Incoming, RobotState, RtdeClient, RtdeError, Value};
-use blox_robot::plan::{Plan, Step};
+use crate::state::{Placed, Progress, StateReport, plan_hash, resumed_plan};
+use blox_robot::plan::Plan;
 use blox_robot::script_check::validate_script;
 use blox_robot::urscript::{self, STATUS_CAPTURE, STATUS_DONE, STATUS_RUNNING};
 use serde::Serialize;
@@ -103,6 +108,12 @@ pub enum Outcome {
     ConnectionLost {
         reason: String,
     },
+    /// The RTDE connection stayed open but no data package came for `silent_ms`
+    /// (the limit is `limit_ms`, [`DriverConfig::data_timeout`]).
+    RtdeStalled {
+        silent_ms: u64,
+        limit_ms: u64,
+    },
     Timeout,
     /// The host ended the run at a capture ([`RunHooks::stop_reason`]), e.g. the new
     /// frame disagrees with the plan.
@@ -117,19 +128,45 @@ impl Outcome {
     }
 }
 
+/// One program sent to the secondary interface.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SentProgram {
+    /// 1-based, in the plan in force when it was sent.
+    pub segment: usize,
+    pub first_step: usize,
+    pub last_step: usize,
+    pub lines: usize,
+}
+
 /// What happened, for a person and for `--json`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RunReport {
     pub mode: Mode,
     #[serde(flatten)]
     pub outcome: Outcome,
+    /// [`plan_hash`] of the plan in force at the end (the given one, or the last
+    /// re-plan at a capture).
+    pub plan_hash: String,
+    pub design_name: Option<String>,
     pub steps_total: usize,
+    /// The step this run began at (1, or where a resume continued).
+    pub first_step: usize,
     /// Last step number the robot announced.
     pub last_step: Option<usize>,
     pub last_step_text: Option<String>,
+    /// Steps up to this one ran to their end (0: none).
+    pub completed_step: usize,
+    /// Blocks this run put into the structure, in order.
+    pub placed: Vec<Placed>,
+    /// The block on the cup when the run ended.
+    pub holding: Option<usize>,
+    /// Where a resume would continue (`None`: nothing left).
+    pub resume_step: Option<usize>,
     pub controller_version: Option<[u32; 4]>,
     pub last_state: Option<RobotState>,
     pub programs_sent: usize,
+    /// Each program sent, once, in order.
+    pub programs: Vec<SentProgram>,
     /// Sizes (lines) of the programs generated.
     pub program_lines: Vec<usize>,
     pub data_packages: usize,
@@ -153,6 +190,7 @@ impl RunReport {
             Outcome::ProgramFailed { reason } => format!("PROGRAM FAILED: {reason}"),
             Outcome::ProgramNotStarted { reason } => format!("PROGRAM DID NOT START: {reason}"),
             Outcome::ConnectionLost { reason } => format!("CONNECTION LOST: {reason}; a stop was requested on the dashboard (the robot program may still be running if that failed)"),
+            Outcome::RtdeStalled { silent_ms, limit_ms } => format!("RTDE STALLED: no data package for {silent_ms} ms (limit {limit_ms} ms) while the connection stayed open; a stop was requested on the dashboard"),
             Outcome::Timeout => "TIMEOUT: a program ran longer than allowed and was stopped".to_owned(),
             Outcome::Stopped { reason } => format!("STOPPED at a capture, before acknowledging it (a stop was sent on the dashboard; the robot waits at the capture pose): {reason}"),
         };
@@ -172,6 +210,31 @@ impl RunReport {
                 self.steps_total,
                 self.last_step_text.as_deref().unwrap_or("")
             ));
+        }
+        if self.mode == Mode::Execute && self.programs_sent > 0 {
+            let placed: Vec<String> = self
+                .placed
+                .iter()
+                .map(|p| match &p.design_name {
+                    Some(n) => format!("#{} \"{n}\" (step {})", p.block, p.step),
+                    None => format!("#{} (step {})", p.block, p.step),
+                })
+                .collect();
+            s.push_str(&format!(
+                "  steps complete: up to {}; placed in this run: {}\n",
+                self.completed_step,
+                if placed.is_empty() {
+                    "none".to_string()
+                } else {
+                    placed.join(", ")
+                }
+            ));
+            if let Some(b) = self.holding {
+                s.push_str(&format!("  the cup held block #{b} when the run ended\n"));
+            }
+            if let Some(r) = self.resume_step.filter(|_| !self.outcome.ok()) {
+                s.push_str(&format!("  a resume continues at step {r}\n"));
+            }
         }
         if let Some(v) = self.controller_version {
             s.push_str(&format!(
@@ -217,6 +280,9 @@ struct Run<'a> {
     report: RunReport,
     dash: Option<Dashboard>,
     t0: Instant,
+    progress: Progress,
+    /// The plan the progress refers to (the given one, a resumed one, a re-plan).
+    current: Plan,
 }
 
 impl Run<'_> {
@@ -231,6 +297,13 @@ impl Run<'_> {
         self.report.outcome = outcome;
         if let Some(d) = &self.dash {
             self.report.dashboard = d.log.clone();
+        }
+        if self.report.mode == Mode::Execute {
+            let p = &self.progress;
+            self.report.completed_step = p.completed;
+            self.report.placed = p.placed.clone();
+            self.report.holding = p.holding;
+            self.report.resume_step = p.resume_step(&self.current);
         }
         self.report.elapsed_s = self.t0.elapsed().as_secs_f64();
         self.report
@@ -255,13 +328,51 @@ impl Run<'_> {
         }
     }
 
-    fn step_text(&mut self, plan: &Plan, n: i32) {
+    fn step_text(&mut self, n: i32) {
         if n >= 1 {
             let n = n as usize;
             self.report.last_step = Some(n);
-            self.report.last_step_text =
-                plan.steps.iter().find(|s| s.n == n).map(|s| s.text.clone());
+            self.report.last_step_text = self
+                .current
+                .steps
+                .iter()
+                .find(|s| s.n == n)
+                .map(|s| s.text.clone());
         }
+    }
+
+    /// Generates and checks every program of the plan in force; the error is why
+    /// one is malformed.
+    fn programs(&mut self) -> Result<(), String> {
+        self.report.program_lines.clear();
+        for (k, seg) in self.current.segments().iter().enumerate() {
+            let text = urscript::program_for(&self.current, seg, &format!("segment {}", k + 1));
+            let sum = validate_script(&text).map_err(|e| {
+                format!(
+                    "the generated program of segment {} is malformed: {e}",
+                    k + 1
+                )
+            })?;
+            self.report.program_lines.push(sum.lines);
+        }
+        Ok(())
+    }
+
+    /// Replaces the plan in force by the plan for the rest of a resumed run.
+    fn resume(&mut self, plan: &Plan, state: &StateReport, st: &RobotState) -> Result<(), String> {
+        let vacuum = (st.digital_outputs >> plan.workcell.suction.vacuum_output) & 1 == 1;
+        let p = resumed_plan(plan, state, &st.actual_q, vacuum).map_err(|e| e.to_string())?;
+        let (a, b) = (
+            p.steps.first().map_or(0, |s| s.n),
+            p.steps.last().map_or(0, |s| s.n),
+        );
+        self.report.notes.push(format!(
+            "resumed at step {a} (steps {a} to {b}; {} block(s) placed before)",
+            state.placed.len()
+        ));
+        self.progress = Progress::new(&p, a);
+        self.current = p;
+        self.programs()
     }
 }
 
@@ -279,6 +390,27 @@ fn rtde_connect(cfg: &DriverConfig) -> Result<(RtdeClient, [u32; 4]), RtdeError>
     Ok((c, v))
 }
 
+/// The next data package (text messages on the way are kept in the report).
+fn next_state(
+    client: &mut RtdeClient,
+    state: &mut RobotState,
+    report: &mut RunReport,
+) -> Result<(), RtdeError> {
+    loop {
+        match client.receive()? {
+            Incoming::Text(m) => report
+                .controller_messages
+                .push(format!("[{}] {}", m.source, m.message)),
+            Incoming::Data(v) => {
+                let recipe = client.output.clone().expect("set up");
+                state.update(&recipe, &v);
+                report.data_packages += 1;
+                return Ok(());
+            }
+        }
+    }
+}
+
 /// Runs (or, in a dry run, prepares and probes) `plan` on the controller.
 pub fn run_plan(
     cfg: &DriverConfig,
@@ -286,17 +418,52 @@ pub fn run_plan(
     mode: Mode,
     hooks: &mut dyn RunHooks,
 ) -> RunReport {
+    drive(cfg, plan, None, mode, hooks)
+}
+
+/// Continues a run of `plan` from its state report: a new program for the steps
+/// left (from the report's resume step, after a safe approach from where the robot
+/// is; see [`resumed_plan`]); placed blocks are never placed again. Refused,
+/// before anything is sent, when the report is for another plan, nothing is left,
+/// the vacuum does not match what the report says the cup held, or the resumed
+/// plan fails its checks. A dry run probes the robot and builds the programs.
+pub fn resume_run(
+    cfg: &DriverConfig,
+    plan: &Plan,
+    state: &StateReport,
+    mode: Mode,
+    hooks: &mut dyn RunHooks,
+) -> RunReport {
+    drive(cfg, plan, Some(state), mode, hooks)
+}
+
+fn drive(
+    cfg: &DriverConfig,
+    plan: &Plan,
+    resume: Option<&StateReport>,
+    mode: Mode,
+    hooks: &mut dyn RunHooks,
+) -> RunReport {
+    let first_step = resume.and_then(|s| s.resume_step).unwrap_or(1);
     let mut run = Run {
         cfg,
         report: RunReport {
             mode,
             outcome: Outcome::DryRun,
+            plan_hash: plan_hash(plan),
+            design_name: plan.design_name.clone(),
             steps_total: plan.steps.len(),
+            first_step,
             last_step: None,
             last_step_text: None,
+            completed_step: 0,
+            placed: Vec::new(),
+            holding: None,
+            resume_step: None,
             controller_version: None,
             last_state: None,
             programs_sent: 0,
+            programs: Vec::new(),
             program_lines: Vec::new(),
             data_packages: 0,
             captures_acknowledged: Vec::new(),
@@ -307,26 +474,27 @@ pub fn run_plan(
         },
         dash: None,
         t0: Instant::now(),
+        progress: Progress::new(plan, first_step),
+        current: plan.clone(),
     };
     // Every program is generated and checked first.
-    let segments: Vec<&[Step]> = plan.segments();
-    for (k, seg) in segments.iter().enumerate() {
-        let text = urscript::program_for(plan, seg, &format!("segment {}", k + 1));
-        match validate_script(&text) {
-            Ok(sum) => run.report.program_lines.push(sum.lines),
-            Err(e) => {
-                let outcome = Outcome::Refused {
-                    reason: format!(
-                        "the generated program of segment {} is malformed: {e}",
-                        k + 1
-                    ),
-                };
-                return run.finish(outcome);
-            }
-        }
+    if let Err(reason) = run.programs() {
+        return run.finish(Outcome::Refused { reason });
     }
     if mode == Mode::DryRun {
         probe(&mut run, plan);
+        if let Some(state) = resume {
+            let Some(st) = run.report.last_state.clone() else {
+                run.report.notes.push(
+                    "the resumed plan starts where the robot is: not built (the robot was not probed)"
+                        .into(),
+                );
+                return run.finish(Outcome::DryRun);
+            };
+            if let Err(reason) = run.resume(plan, state, &st) {
+                return run.finish(Outcome::Refused { reason });
+            }
+        }
         return run.finish(Outcome::DryRun);
     }
     // Pre-flight on the dashboard.
@@ -392,15 +560,35 @@ pub fn run_plan(
         });
     }
     let mut state = RobotState::default();
-    let mut current = plan.clone();
+    if let Some(rs) = resume {
+        // Where the robot is decides the approach: read it before building the rest.
+        if let Err(e) = next_state(&mut client, &mut state, &mut run.report) {
+            return run.finish(Outcome::Refused {
+                reason: format!("reading the robot's state over RTDE: {e}"),
+            });
+        }
+        run.report.last_state = Some(state.clone());
+        if let Err(reason) = run.resume(plan, rs, &state) {
+            return run.finish(Outcome::Refused { reason });
+        }
+    }
     let mut seg_index = 0usize;
+    let mut last_data = Instant::now();
     loop {
+        let current = run.current.clone();
         let segs = current.segments();
         let Some(seg) = segs.get(seg_index) else {
             break;
         };
         let (first, last) = (seg[0].n as i32, seg[seg.len() - 1].n as i32);
         let text = urscript::program_for(&current, seg, &format!("segment {}", seg_index + 1));
+        // Each program is sent once: a failed send ends the run, it is never retried.
+        run.report.programs.push(SentProgram {
+            segment: seg_index + 1,
+            first_step: first as usize,
+            last_step: last as usize,
+            lines: text.lines().count(),
+        });
         if let Err(e) = dashboard::send_script(&cfg.endpoints.secondary, &text, cfg.connect_timeout)
         {
             return run.finish(Outcome::ConnectionLost {
@@ -411,17 +599,20 @@ pub fn run_plan(
             });
         }
         run.report.programs_sent += 1;
+        // Until the new program writes its own step, the register shows the last one's.
+        let mut stale = Some(state.step).filter(|s| *s != first);
         let t_seg = Instant::now();
         let mut started = false;
         let mut acked: BTreeSet<i32> = BTreeSet::new();
         let mut replan: Option<Plan> = None;
         loop {
-            let inc = match client.receive() {
-                Ok(i) => i,
+            match next_state(&mut client, &mut state, &mut run.report) {
+                Ok(()) => last_data = Instant::now(),
                 Err(RtdeError::Timeout) => {
                     run.report.last_state = Some(state.clone());
-                    return run.finish(Outcome::ConnectionLost {
-                        reason: format!("no RTDE data for {} ms", cfg.data_timeout.as_millis()),
+                    return run.finish(Outcome::RtdeStalled {
+                        silent_ms: last_data.elapsed().as_millis() as u64,
+                        limit_ms: cfg.data_timeout.as_millis() as u64,
                     });
                 }
                 Err(e) => {
@@ -430,27 +621,15 @@ pub fn run_plan(
                         reason: e.to_string(),
                     });
                 }
-            };
-            let values = match inc {
-                Incoming::Text(m) => {
-                    run.report
-                        .controller_messages
-                        .push(format!("[{}] {}", m.source, m.message));
-                    continue;
-                }
-                Incoming::Data(v) => v,
-            };
-            run.report.data_packages += 1;
-            let recipe = client.output.clone().expect("set up");
-            state.update(&recipe, &values);
+            }
             run.report.last_state = Some(state.clone());
             if state.safety_mode == rtde::SAFETY_PROTECTIVE_STOP {
-                run.step_text(&current, state.step);
+                run.step_text(state.step);
                 return run.finish(Outcome::ProtectiveStop);
             }
             if state.safety_mode != rtde::SAFETY_NORMAL && state.safety_mode != rtde::SAFETY_REDUCED
             {
-                run.step_text(&current, state.step);
+                run.step_text(state.step);
                 return run.finish(Outcome::SafetyStop {
                     safety_mode: rtde::safety_mode_name(state.safety_mode).into(),
                 });
@@ -462,18 +641,28 @@ pub fn run_plan(
                 {
                     started = true;
                 } else if t_seg.elapsed() > cfg.start_timeout {
-                    let why = client
+                    let mut why = client
                         .messages
                         .last()
                         .map(|m| m.message.clone())
                         .or_else(|| run.report.controller_messages.last().cloned())
                         .unwrap_or_else(|| "the controller did not start it (no message)".into());
+                    // Read-only: what the controller says its program is doing.
+                    if let Some(ps) = run.dash.as_mut().and_then(|d| d.program_state().ok()) {
+                        why.push_str(&format!(" (program state: {ps})"));
+                    }
                     return run.finish(Outcome::ProgramNotStarted { reason: why });
                 } else {
                     continue;
                 }
             }
-            run.step_text(&current, state.step);
+            if stale.is_some_and(|s| s != state.step) {
+                stale = None;
+            }
+            if stale.is_none() {
+                run.progress.update(&current, &state);
+            }
+            run.step_text(state.step);
             if state.step >= 1 {
                 hooks.progress(state.step as usize, &state);
             }
@@ -493,6 +682,7 @@ pub fn run_plan(
                 run.report.captures_acknowledged.push(state.step as usize);
             }
             if state.status == STATUS_DONE {
+                run.progress.complete_through(&current, last as usize);
                 break;
             }
             if state.status < 0 {
@@ -509,9 +699,14 @@ pub fn run_plan(
                 return run.finish(Outcome::ProgramFailed { reason: why });
             }
             if state.runtime_state == rtde::RUNTIME_STOPPED {
+                let said = run
+                    .report
+                    .controller_messages
+                    .last()
+                    .map_or(String::new(), |m| format!("; the controller said: {m}"));
                 return run.finish(Outcome::ProgramFailed {
                     reason: format!(
-                        "the program stopped before its end (at step {})",
+                        "the program stopped before its end (at step {}){said}",
                         state.step
                     ),
                 });
@@ -527,7 +722,13 @@ pub fn run_plan(
                     seg_index + 1,
                     p.steps.len()
                 ));
-                current = p;
+                // A re-plan numbers its steps from 1: its progress starts afresh,
+                // the blocks placed so far stay in the report.
+                let placed = std::mem::take(&mut run.progress.placed);
+                run.progress = Progress::new(&p, 1);
+                run.progress.placed = placed;
+                run.report.plan_hash = plan_hash(&p);
+                run.current = p;
                 seg_index = 0;
             }
             None => seg_index += 1,

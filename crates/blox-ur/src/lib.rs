@@ -8,6 +8,8 @@
 //! - [`driver`]: sends the program on the secondary interface (30002), follows it
 //!   over RTDE, stops on a protective stop or a lost connection and writes a state
 //!   report; a dry run by default.
+//! - [`state`]: where a run got to (steps complete, blocks placed, the block on
+//!   the cup), the state report on disk, and the plan that resumes from it.
 //! - [`loopback`]: a loopback controller on 127.0.0.1 that speaks the same three
 //!   protocols, runs the program's structure, and injects faults, for tests and
 //!   rehearsals.
@@ -18,3 +20,4 @@ pub mod dashboard;
 pub mod driver;
 pub mod loopback;
 pub mod rtde;
+pub mod state;

@@ -8,9 +8,11 @@
 //! speed-up: moves interpolate the joints (straight moves through the crate's IK),
 //! guarded descents feel contact, vacuum switches digital output bits, step and
 //! status registers are written, captures wait for the host's acknowledgement in an
-//! input register. Faults can be injected: a protective stop or a dropped RTDE
-//! connection when a given step begins, or every script refused. Ports are free
-//! ones unless [`LoopbackConfig::ports`] fixes them.
+//! input register. Faults can be injected ([`Fault`]): a protective stop, an
+//! emergency stop, a dropped RTDE connection, a stalled RTDE stream or a failed
+//! secondary interface when a given step begins, every script refused, or a
+//! dashboard that will not `play`. Ports are free ones unless
+//! [`LoopbackConfig::ports`] fixes them.
 
 use crate::dashboard;
 use crate::rtde::{
@@ -31,15 +33,33 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// What goes wrong on purpose.
+/// What goes wrong on purpose. "At step N" faults strike when the program writes N
+/// into the step register, i.e. as step N begins (steps before it are complete).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Fault {
-    /// Safety mode PROTECTIVE_STOP (program paused) as soon as this step begins.
+    /// Safety mode PROTECTIVE_STOP (program paused, robot mode RUNNING) as soon as
+    /// this step begins. `unlock protective stop` on the dashboard clears it.
     ProtectiveStopAtStep(i32),
+    /// The robot's emergency stop is pressed as this step begins: safety mode
+    /// ROBOT_EMERGENCY_STOP, robot mode POWER_OFF (the arm's power is cut), the
+    /// program aborted (runtime STOPPED), a controller message.
+    EmergencyStopAtStep(i32),
     /// Every RTDE connection is closed (and new ones refused) when this step begins.
     DropRtdeAtStep(i32),
+    /// The RTDE stream stalls when this step begins: the connections stay open and
+    /// answer requests, but no data package (nor text message) is sent any more;
+    /// the program keeps running.
+    StallRtdeAtStep(i32),
+    /// The secondary interface fails when this step begins: the program it runs is
+    /// aborted (runtime STOPPED, a controller message), and from then on port 30002
+    /// closes every connection before reading a byte (scripts sent are lost).
+    DropSecondaryAtStep(i32),
     /// Scripts are refused with this message.
     RejectScripts(String),
+    /// Received programs are loaded but not started, and the dashboard answers
+    /// `play` with `Failed to execute: play` (as a controller that cannot start a
+    /// program does).
+    RefusePlay,
 }
 
 /// Ports to bind on 127.0.0.1; 0 is a free one (the default, for parallel tests).
@@ -153,6 +173,10 @@ struct Sim {
     input_owners: HashMap<String, u64>,
     connections: u64,
     drop_rtde: bool,
+    /// [`Fault::StallRtdeAtStep`] struck: no data packages.
+    rtde_stalled: bool,
+    /// [`Fault::DropSecondaryAtStep`] struck: port 30002 hangs up at once.
+    secondary_down: bool,
     steps_seen: Vec<i32>,
 }
 
@@ -407,10 +431,56 @@ impl Sim {
                     from_q: self.q,
                     from_tcp: self.tcp(),
                 });
-                self.paused = false;
-                self.runtime = rtde::RUNTIME_PLAYING;
+                if self.cfg.fault == Some(Fault::RefusePlay) {
+                    // Loaded, not started: it waits for a `play` that is refused.
+                    self.paused = true;
+                    self.runtime = rtde::RUNTIME_STOPPED;
+                    self.message(
+                        "the program was loaded but not started (loopback fault: play refused)",
+                        rtde::LEVEL_WARNING,
+                    );
+                } else {
+                    self.paused = false;
+                    self.runtime = rtde::RUNTIME_PLAYING;
+                }
             }
         }
+    }
+
+    /// Injects the configured fault if it strikes as step `n` begins.
+    fn fault_at_step(&mut self, n: i32) {
+        match self.cfg.fault {
+            Some(Fault::ProtectiveStopAtStep(s)) if s == n => {
+                self.safety_mode = rtde::SAFETY_PROTECTIVE_STOP;
+                self.runtime = 4; // PAUSED
+                self.paused = true;
+                self.message(
+                    "C153A0: protective stop (loopback fault)",
+                    rtde::LEVEL_ERROR,
+                );
+            }
+            Some(Fault::EmergencyStopAtStep(s)) if s == n => {
+                self.safety_mode = rtde::SAFETY_ROBOT_EMERGENCY_STOP;
+                self.robot_mode = rtde::ROBOT_MODE_POWER_OFF;
+                self.abort("robot emergency stop pressed (loopback fault)");
+            }
+            Some(Fault::DropRtdeAtStep(s)) if s == n => self.drop_rtde = true,
+            Some(Fault::StallRtdeAtStep(s)) if s == n => self.rtde_stalled = true,
+            Some(Fault::DropSecondaryAtStep(s)) if s == n => {
+                self.secondary_down = true;
+                self.abort("secondary interface failed: the program was aborted (loopback fault)");
+            }
+            _ => {}
+        }
+    }
+
+    /// Ends the running program at once (a stop the controller makes itself).
+    fn abort(&mut self, why: &str) {
+        self.program = None;
+        self.paused = false;
+        self.runtime = rtde::RUNTIME_STOPPED;
+        self.qd = [0.0; 6];
+        self.message(why, rtde::LEVEL_ERROR);
     }
 
     fn message(&mut self, m: &str, level: u8) {
@@ -459,21 +529,10 @@ impl Sim {
                     if let Some(x) = self.out_regs.get_mut(r as usize) {
                         *x = v;
                     }
-                    if r == blox_robot::urscript::REG_STEP {
+                    // 0 is the program's reset of the register, not a step.
+                    if r == blox_robot::urscript::REG_STEP && v >= 1 {
                         self.steps_seen.push(v);
-                        match self.cfg.fault {
-                            Some(Fault::ProtectiveStopAtStep(s)) if s == v => {
-                                self.safety_mode = rtde::SAFETY_PROTECTIVE_STOP;
-                                self.runtime = 4; // PAUSED
-                                self.paused = true;
-                                self.message(
-                                    "C153A0: protective stop (loopback fault)",
-                                    rtde::LEVEL_ERROR,
-                                );
-                            }
-                            Some(Fault::DropRtdeAtStep(s)) if s == v => self.drop_rtde = true,
-                            _ => {}
-                        }
+                        self.fault_at_step(v);
                     }
                     true
                 }
@@ -550,9 +609,13 @@ impl Sim {
                 p.from_q = self.q;
                 p.from_tcp = self.tcp();
             }
-            if self.paused {
+            if self.paused || self.runtime == rtde::RUNTIME_STOPPED {
                 break;
             }
+        }
+        if self.runtime == rtde::RUNTIME_STOPPED && p.pc < p.stmts.len() {
+            // Aborted by a fault while running: the program is gone.
+            return;
         }
         if p.pc >= p.stmts.len() {
             self.runtime = rtde::RUNTIME_STOPPED;
@@ -719,6 +782,11 @@ fn accept_loop(
 }
 
 fn handle_secondary(mut s: TcpStream, sim: Arc<Mutex<Sim>>, stop: Arc<AtomicBool>) {
+    if lock(&sim).secondary_down {
+        // Hung up before reading: the sender's bytes are lost (or it sees a reset).
+        let _ = s.shutdown(Shutdown::Both);
+        return;
+    }
     let _ = s.set_read_timeout(Some(Duration::from_millis(5)));
     let mut text = Vec::new();
     let mut buf = [0u8; 8192];
@@ -750,6 +818,7 @@ fn dashboard_reply(sim: &mut Sim, cmd: &str) -> String {
         "safetystatus" => format!("Safetystatus: {}", rtde::safety_mode_name(sim.safety_mode)),
         "safetymode" => format!("Safetymode: {}", rtde::safety_mode_name(sim.safety_mode)),
         "programState" => match &sim.program {
+            Some(_) if sim.runtime == rtde::RUNTIME_STOPPED => "STOPPED bloxnet_program".into(),
             Some(_) if sim.paused => "PAUSED bloxnet_program".into(),
             Some(_) => "PLAYING bloxnet_program".into(),
             None => "STOPPED <unnamed>".into(),
@@ -773,7 +842,9 @@ fn dashboard_reply(sim: &mut Sim, cmd: &str) -> String {
             }
         }
         "play" => {
-            if sim.program.is_some() && sim.safety_mode == rtde::SAFETY_NORMAL {
+            if sim.cfg.fault == Some(Fault::RefusePlay) {
+                "Failed to execute: play".into()
+            } else if sim.program.is_some() && sim.safety_mode == rtde::SAFETY_NORMAL {
                 sim.paused = false;
                 sim.runtime = rtde::RUNTIME_PLAYING;
                 "Starting program".into()
@@ -1121,6 +1192,10 @@ impl RtdeSession {
         else {
             return Ok(Vec::new());
         };
+        if lock(sim).rtde_stalled {
+            // Stalled: the connection stays open, nothing more comes.
+            return Ok(Vec::new());
+        }
         self.next += self.period;
         // Behind by more than a period: skip packages, as a busy controller does.
         if self.next < now {
@@ -1275,6 +1350,8 @@ impl Loopback {
             input_owners: HashMap::new(),
             connections: 0,
             drop_rtde: false,
+            rtde_stalled: false,
+            secondary_down: false,
             steps_seen: Vec::new(),
         };
         let sim = Arc::new(Mutex::new(sim));

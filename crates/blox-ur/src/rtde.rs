@@ -563,6 +563,7 @@ pub fn robot_mode_name(m: i32) -> &'static str {
         _ => "UNKNOWN",
     }
 }
+pub const ROBOT_MODE_POWER_OFF: i32 = 3;
 pub const ROBOT_MODE_RUNNING: i32 = 7;
 
 /// Safety modes (field `safety_mode`).
@@ -587,6 +588,7 @@ pub fn safety_mode_name(m: i32) -> &'static str {
 pub const SAFETY_NORMAL: i32 = 1;
 pub const SAFETY_REDUCED: i32 = 2;
 pub const SAFETY_PROTECTIVE_STOP: i32 = 3;
+pub const SAFETY_ROBOT_EMERGENCY_STOP: i32 = 7;
 
 /// Runtime states (field `runtime_state`).
 pub fn runtime_state_name(s: u32) -> &'static str {
@@ -618,7 +620,8 @@ pub const FOLLOW_OUTPUTS: &[(&str, RtdeType)] = &[
 ];
 
 /// The robot as one data package shows it.
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RobotState {
     pub timestamp: f64,
     /// Joint angles (rad).
