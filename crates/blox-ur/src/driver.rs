@@ -162,6 +162,9 @@ pub struct RunReport {
     pub holding: Option<usize>,
     /// Where a resume would continue (`None`: nothing left).
     pub resume_step: Option<usize>,
+    /// The RTDE stream was lost or stalled: the robot ran this long (ms) after the
+    /// last package before the stop, unseen, so the progress is a lower bound.
+    pub unseen_ms: Option<u64>,
     pub controller_version: Option<[u32; 4]>,
     pub last_state: Option<RobotState>,
     pub programs_sent: usize,
@@ -229,6 +232,9 @@ impl RunReport {
                     placed.join(", ")
                 }
             ));
+            if let Some(ms) = self.unseen_ms {
+                s.push_str(&format!("  the robot ran unseen for {ms} ms before the stop: it may have done more than this says\n"));
+            }
             if let Some(b) = self.holding {
                 s.push_str(&format!("  the cup held block #{b} when the run ended\n"));
             }
@@ -283,6 +289,8 @@ struct Run<'a> {
     progress: Progress,
     /// The plan the progress refers to (the given one, a resumed one, a re-plan).
     current: Plan,
+    /// When the last RTDE package came (while following a program).
+    last_data: Option<Instant>,
 }
 
 impl Run<'_> {
@@ -293,6 +301,13 @@ impl Run<'_> {
         );
         if abnormal {
             self.stop_robot();
+        }
+        if matches!(
+            outcome,
+            Outcome::RtdeStalled { .. } | Outcome::ConnectionLost { .. }
+        ) {
+            // Blind from the last package until the stop went out.
+            self.report.unseen_ms = self.last_data.map(|t| t.elapsed().as_millis() as u64);
         }
         self.report.outcome = outcome;
         if let Some(d) = &self.dash {
@@ -460,6 +475,7 @@ fn drive(
             placed: Vec::new(),
             holding: None,
             resume_step: None,
+            unseen_ms: None,
             controller_version: None,
             last_state: None,
             programs_sent: 0,
@@ -476,6 +492,7 @@ fn drive(
         t0: Instant::now(),
         progress: Progress::new(plan, first_step),
         current: plan.clone(),
+        last_data: None,
     };
     // Every program is generated and checked first.
     if let Err(reason) = run.programs() {
@@ -573,7 +590,7 @@ fn drive(
         }
     }
     let mut seg_index = 0usize;
-    let mut last_data = Instant::now();
+    run.last_data = Some(Instant::now());
     loop {
         let current = run.current.clone();
         let segs = current.segments();
@@ -607,11 +624,12 @@ fn drive(
         let mut replan: Option<Plan> = None;
         loop {
             match next_state(&mut client, &mut state, &mut run.report) {
-                Ok(()) => last_data = Instant::now(),
+                Ok(()) => run.last_data = Some(Instant::now()),
                 Err(RtdeError::Timeout) => {
                     run.report.last_state = Some(state.clone());
+                    let silent = run.last_data.map_or(0, |t| t.elapsed().as_millis() as u64);
                     return run.finish(Outcome::RtdeStalled {
-                        silent_ms: last_data.elapsed().as_millis() as u64,
+                        silent_ms: silent,
                         limit_ms: cfg.data_timeout.as_millis() as u64,
                     });
                 }
@@ -623,6 +641,13 @@ fn drive(
                 }
             }
             run.report.last_state = Some(state.clone());
+            // Progress first: the package that shows a stop also shows the step it hit.
+            if stale.is_some_and(|s| s != state.step) {
+                stale = None;
+            }
+            if started && stale.is_none() {
+                run.progress.update(&current, &state);
+            }
             if state.safety_mode == rtde::SAFETY_PROTECTIVE_STOP {
                 run.step_text(state.step);
                 return run.finish(Outcome::ProtectiveStop);
@@ -655,12 +680,6 @@ fn drive(
                 } else {
                     continue;
                 }
-            }
-            if stale.is_some_and(|s| s != state.step) {
-                stale = None;
-            }
-            if stale.is_none() {
-                run.progress.update(&current, &state);
             }
             run.step_text(state.step);
             if state.step >= 1 {

@@ -33,8 +33,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// What goes wrong on purpose. "At step N" faults strike when the program writes N
-/// into the step register, i.e. as step N begins (steps before it are complete).
+/// What goes wrong on purpose. "At step N" faults strike once, when a program
+/// first writes N into the step register, i.e. as step N begins (steps before it
+/// are complete); a program run after it (a resume) passes step N unharmed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Fault {
     /// Safety mode PROTECTIVE_STOP (program paused, robot mode RUNNING) as soon as
@@ -177,6 +178,8 @@ struct Sim {
     rtde_stalled: bool,
     /// [`Fault::DropSecondaryAtStep`] struck: port 30002 hangs up at once.
     secondary_down: bool,
+    /// An "at step" fault struck (it strikes once).
+    fault_struck: bool,
     steps_seen: Vec<i32>,
 }
 
@@ -449,8 +452,22 @@ impl Sim {
 
     /// Injects the configured fault if it strikes as step `n` begins.
     fn fault_at_step(&mut self, n: i32) {
+        let at = match self.cfg.fault {
+            Some(
+                Fault::ProtectiveStopAtStep(s)
+                | Fault::EmergencyStopAtStep(s)
+                | Fault::DropRtdeAtStep(s)
+                | Fault::StallRtdeAtStep(s)
+                | Fault::DropSecondaryAtStep(s),
+            ) => s,
+            _ => return,
+        };
+        if self.fault_struck || at != n {
+            return;
+        }
+        self.fault_struck = true;
         match self.cfg.fault {
-            Some(Fault::ProtectiveStopAtStep(s)) if s == n => {
+            Some(Fault::ProtectiveStopAtStep(_)) => {
                 self.safety_mode = rtde::SAFETY_PROTECTIVE_STOP;
                 self.runtime = 4; // PAUSED
                 self.paused = true;
@@ -459,14 +476,14 @@ impl Sim {
                     rtde::LEVEL_ERROR,
                 );
             }
-            Some(Fault::EmergencyStopAtStep(s)) if s == n => {
+            Some(Fault::EmergencyStopAtStep(_)) => {
                 self.safety_mode = rtde::SAFETY_ROBOT_EMERGENCY_STOP;
                 self.robot_mode = rtde::ROBOT_MODE_POWER_OFF;
                 self.abort("robot emergency stop pressed (loopback fault)");
             }
-            Some(Fault::DropRtdeAtStep(s)) if s == n => self.drop_rtde = true,
-            Some(Fault::StallRtdeAtStep(s)) if s == n => self.rtde_stalled = true,
-            Some(Fault::DropSecondaryAtStep(s)) if s == n => {
+            Some(Fault::DropRtdeAtStep(_)) => self.drop_rtde = true,
+            Some(Fault::StallRtdeAtStep(_)) => self.rtde_stalled = true,
+            Some(Fault::DropSecondaryAtStep(_)) => {
                 self.secondary_down = true;
                 self.abort("secondary interface failed: the program was aborted (loopback fault)");
             }
@@ -1352,6 +1369,7 @@ impl Loopback {
             drop_rtde: false,
             rtde_stalled: false,
             secondary_down: false,
+            fault_struck: false,
             steps_seen: Vec::new(),
         };
         let sim = Arc::new(Mutex::new(sim));

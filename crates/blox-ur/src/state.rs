@@ -11,6 +11,7 @@
 //! where the robot is (straight up, then a joint move to where the last complete
 //! step ended), checked like any plan.
 
+use crate::driver::RunReport;
 use crate::rtde::RobotState;
 use blox_core::{InputError, Problem};
 use blox_robot::check::{CheckError, check_plan};
@@ -158,7 +159,11 @@ impl Progress {
                 .steps
                 .iter()
                 .filter(|s| s.n <= reached)
-                .rfind(|s| s.ops.iter().any(|o| matches!(o, Op::Grip { block } if *block == b)))
+                .rfind(|s| {
+                    s.ops
+                        .iter()
+                        .any(|o| matches!(o, Op::Grip { block } if *block == b))
+                })
                 .map_or(self.completed + 1, |s| s.n),
             None if self.released_in_current => self.current.unwrap_or(self.completed) + 1,
             None => self.completed + 1,
@@ -194,6 +199,13 @@ pub struct StateReport {
     pub holding: Option<usize>,
     /// Where `--resume` continues; `None` when complete.
     pub resume_step: Option<usize>,
+    /// The driver saw the robot until it stopped. False after a lost or stalled
+    /// RTDE stream: the robot ran on unseen (`unseen_ms`) and may have done more
+    /// than the report says; a person checks the cell, corrects `placed` and
+    /// `resume_step` if needed and sets this to true before resuming.
+    pub certain: bool,
+    /// How long the robot ran unseen before the stop (ms).
+    pub unseen_ms: Option<u64>,
     /// The robot's last state from RTDE.
     pub robot: Option<RobotState>,
     /// Runs of this plan so far (1, then one more per resume).
@@ -243,7 +255,10 @@ impl StateReport {
         {
             return Err(bad(
                 "resume_step",
-                format!("step {s} is not a step of the plan's 1 to {}", r.steps_total),
+                format!(
+                    "step {s} is not a step of the plan's 1 to {}",
+                    r.steps_total
+                ),
             ));
         }
         if r.complete != r.resume_step.is_none() {
@@ -266,6 +281,41 @@ impl StateReport {
     pub fn to_json_pretty(&self) -> String {
         serde_json::to_string_pretty(self).expect("a state report serialises")
     }
+
+    /// The report of an executed run, continuing `previous` (the report it
+    /// resumed from, whose placed blocks stay placed).
+    pub fn from_run(run: &RunReport, previous: Option<&StateReport>) -> StateReport {
+        let mut placed = previous.map(|p| p.placed.clone()).unwrap_or_default();
+        for p in &run.placed {
+            if !placed.iter().any(|q| q.block == p.block) {
+                placed.push(p.clone());
+            }
+        }
+        let outcome = serde_json::to_value(&run.outcome)
+            .ok()
+            .and_then(|v| v["outcome"].as_str().map(str::to_owned))
+            .unwrap_or_default();
+        let message = run.describe().lines().next().unwrap_or("").to_owned();
+        StateReport {
+            format: STATE_FORMAT.into(),
+            plan_hash: run.plan_hash.clone(),
+            design_name: run.design_name.clone(),
+            steps_total: run.steps_total,
+            outcome,
+            message,
+            complete: run.resume_step.is_none(),
+            completed_step: run.completed_step,
+            last_step: run.last_step,
+            last_placed: placed.last().cloned(),
+            placed,
+            holding: run.holding,
+            resume_step: run.resume_step,
+            certain: run.unseen_ms.is_none(),
+            unseen_ms: run.unseen_ms,
+            robot: run.last_state.clone(),
+            runs: previous.map_or(1, |p| p.runs + 1),
+        }
+    }
 }
 
 /// Why a plan cannot be resumed from a state report.
@@ -277,6 +327,10 @@ pub enum ResumeError {
     OtherPlan { report: String, plan: String },
     #[error("the state report says the build is complete: nothing is left to do")]
     NothingLeft,
+    #[error(
+        "the state report is uncertain: the robot ran unseen for {unseen_ms} ms before it was stopped, so it may have done more than the report says; check the cell, correct placed and resume_step in the report if needed, set certain to true, then resume"
+    )]
+    Uncertain { unseen_ms: u64 },
     #[error(
         "the robot held block #{block} when it stopped and its vacuum output is still on: take the block off the cup, put it back where step {step} picks it ({at}), switch the vacuum off at the pendant, then resume"
     )]
@@ -330,6 +384,11 @@ pub fn resumed_plan(
     let Some(first) = state.resume_step else {
         return Err(ResumeError::NothingLeft);
     };
+    if !state.certain {
+        return Err(ResumeError::Uncertain {
+            unseen_ms: state.unseen_ms.unwrap_or(0),
+        });
+    }
     match state.holding {
         Some(block) if vacuum_on => {
             let at = pose_before(plan, block, first).map_or("its start".into(), |p| {

@@ -1,55 +1,16 @@
 //! The driver against the loopback controller on 127.0.0.1 (random free ports): the
 //! real protocols end to end, and the ways a run can end.
 
-use blox_core::{BlockSet, Design, match_inventory};
+mod common;
+
 use blox_robot::plan::{Plan, StepKind};
-use blox_robot::planner::{PlanOptions, plan_assembly};
-use blox_robot::scene::Scene;
 use blox_robot::script_check::validate_script;
 use blox_robot::workcell::Workcell;
 use blox_ur::driver::{DriverConfig, Endpoints, Mode, NoHooks, Outcome, RunHooks, run_plan};
 use blox_ur::loopback::{Fault, Loopback, LoopbackConfig};
 use blox_ur::rtde::RobotState;
-use std::path::PathBuf;
+use common::{config, fast, plan};
 use std::time::Duration;
-
-fn plan() -> Plan {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let set = BlockSet::printed();
-    let mut d = Design::from_file(&root.join("fixtures/handmade/letter_u.json")).unwrap();
-    let a = match_inventory(&d, &set).unwrap();
-    blox_sim::drop_design(&mut d);
-    let scene = Scene::from_file(&root.join("fixtures/workcell/scene_example.json"), &set).unwrap();
-    plan_assembly(
-        &d,
-        &a,
-        &set,
-        &scene,
-        &Workcell::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap()
-}
-
-fn config(lb: &Loopback) -> DriverConfig {
-    let mut c = DriverConfig::new(Endpoints {
-        secondary: lb.secondary.to_string(),
-        rtde: lb.rtde.to_string(),
-        dashboard: lb.dashboard.to_string(),
-    });
-    c.frequency_hz = 250.0;
-    c.data_timeout = Duration::from_millis(300);
-    c.program_timeout = Duration::from_secs(60);
-    c
-}
-
-fn fast(fault: Option<Fault>) -> LoopbackConfig {
-    LoopbackConfig {
-        fault,
-        speedup: 50.0,
-        ..LoopbackConfig::default()
-    }
-}
 
 struct Captures(Vec<usize>);
 impl RunHooks for Captures {
