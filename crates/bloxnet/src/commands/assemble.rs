@@ -11,7 +11,8 @@ use crate::commands::plan::{Planner, workcell};
 use crate::error::CliError;
 use crate::load;
 use blox_robot::{Scene, StepKind};
-use blox_ur::driver::{DriverConfig, Endpoints, Mode, NoHooks, run_plan};
+use blox_ur::driver::{DriverConfig, Endpoints, Mode, NoHooks, RunReport, resume_run, run_plan};
+use blox_ur::state::{StateReport, plan_hash};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -45,6 +46,8 @@ missing or unreadable file) stops the run too. With --out DIR the run leaves inp
 command.txt, plan.json, report.json, report.txt and every capture in captures/NNN/ ({files}, \
 command.log with the command's output, perception.json, scene.json, plan.json of the re-plan); \
 `bash scripts/replay-capture.sh DIR/captures` replays them.
+
+An executed run also leaves state.json in --out DIR: the state report (format bloxnet-robot-state/1, see docs/robot.md): how the run ended, the steps complete, the blocks placed (the last one too), the block on the cup, the robot's last state, the step a resume continues at, and the plan's hash. After a fault, --resume DIR/state.json with the same design, --scene, workcell and block set continues with a new program for the steps left, after a safe approach from where the robot is (straight up, then to where the last complete step ended); blocks already placed are never placed again. It is refused, before anything is sent, for a report of another plan, a complete build, a report the driver is not sure of (the RTDE stream was lost: check the cell and correct the report), or a vacuum that does not match what the report says was on the cup.
 
 Exit codes: 0 the run completed (or a dry run); 1 the plan was refused, or the run failed or was \
 stopped (a capture failed or disagreed with the plan): the message says why; 2 bad input.",
@@ -84,8 +87,18 @@ pub struct AssembleArgs {
     /// at a capture).
     #[arg(long, value_name = "S", default_value_t = 20.0)]
     pub capture_timeout: f64,
+    /// Continue a run that stopped (a fault) from its state report (state.json of its
+    /// --out folder): the same design, --scene, workcell and block set; only the steps
+    /// left run, placed blocks are never placed again (see --help).
+    #[arg(
+        long,
+        value_name = "REPORT",
+        requires = "robot",
+        conflicts_with = "capture_cmd"
+    )]
+    pub resume: Option<PathBuf>,
     /// Run folder for --robot (new or empty): the inputs, plan.json, every capture
-    /// (captures/NNN/) and report.json.
+    /// (captures/NNN/), report.json and (executed) state.json, the state report.
     #[arg(long, value_name = "DIR", requires = "robot")]
     pub out: Option<PathBuf>,
     /// Controller ports SECONDARY,RTDE,DASHBOARD (default 30002,30004,29999).
@@ -221,6 +234,11 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
         .as_deref()
         .map(|p| Scene::from_file(p, &set))
         .transpose()?;
+    let previous = args
+        .resume
+        .as_deref()
+        .map(StateReport::from_file)
+        .transpose()?;
     // Only now, with every input checked, is anything written.
     if let Some(o) = &args.out {
         prepare_out(o, args)?;
@@ -281,6 +299,9 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
     if let Some(r) = camera.as_mut().and_then(|c| c.records.last_mut()) {
         r.plan_steps = Some(plan.steps.len());
     }
+    if let (Some(prev), Some(path)) = (&previous, &args.resume) {
+        check_resumable(prev, path, &plan)?;
+    }
     if let Some(o) = &args.out {
         write_file(&o.join("plan.json"), &plan.to_json_pretty())?;
     }
@@ -289,8 +310,9 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
     } else {
         Mode::DryRun
     };
-    let report = match camera.as_mut() {
-        Some(cam) => {
+    let report = match (camera.as_mut(), &previous) {
+        (_, Some(prev)) => resume_run(&cfg, &plan, prev, mode, &mut NoHooks),
+        (Some(cam), None) => {
             let mut hooks = CameraHooks {
                 camera: cam,
                 planner: &planner,
@@ -300,7 +322,7 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
             };
             run_plan(&cfg, &plan, mode, &mut hooks)
         }
-        None => run_plan(&cfg, &plan, mode, &mut NoHooks),
+        (None, None) => run_plan(&cfg, &plan, mode, &mut NoHooks),
     };
     out.head = format!(
         "{}: {} steps on {host} ({})\n",
@@ -318,8 +340,12 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
             .push_str("note: the captures after re-orientation happen only with --execute\n");
     }
     out.tail = report.describe();
+    let state = write_state(args, &report, previous.as_ref())?;
     let code = if report.outcome.ok() { 0 } else { 1 };
     let mut v = serde_json::to_value(&report).expect("the report serialises");
+    if let Some(st) = state {
+        v["state"] = serde_json::to_value(st).expect("the state report serialises");
+    }
     if let (Value::Object(m), Value::Object(extra)) = (&mut v, out.json.take()) {
         m.insert("ok".into(), json!(report.outcome.ok()));
         m.insert("plan_steps".into(), json!(plan.steps.len()));
@@ -327,6 +353,52 @@ pub fn run(args: &AssembleArgs) -> Result<i32, CliError> {
     }
     out.json = v;
     out.finish(camera.as_ref(), code)
+}
+
+/// A state report that cannot continue this plan is bad input (exit 2): checked
+/// before anything is sent. (The robot's side, the vacuum and the approach, is
+/// checked by the driver once it sees the robot.)
+fn check_resumable(
+    prev: &StateReport,
+    path: &Path,
+    plan: &blox_robot::Plan,
+) -> Result<(), CliError> {
+    let hash = plan_hash(plan);
+    if prev.plan_hash != hash {
+        return Err(CliError::Usage(format!(
+            "--resume {}: the report was written for another plan (plan_hash {}, this plan {hash}): give the design, --scene, --workcell and --blockset of that run",
+            path.display(),
+            prev.plan_hash
+        )));
+    }
+    if prev.complete {
+        return Err(CliError::Usage(format!(
+            "--resume {}: the report says the build is complete ({} block(s) placed): nothing is left to do",
+            path.display(),
+            prev.placed.len()
+        )));
+    }
+    Ok(())
+}
+
+/// After an executed run with --out: state.json, the state report a later
+/// --resume reads (it carries on the placed blocks of the report this run resumed).
+fn write_state(
+    args: &AssembleArgs,
+    report: &RunReport,
+    previous: Option<&StateReport>,
+) -> Result<Option<StateReport>, CliError> {
+    if report.mode != Mode::Execute || report.programs.is_empty() {
+        return Ok(None);
+    }
+    let state = StateReport::from_run(report, previous);
+    if let Some(o) = &args.out {
+        write_file(
+            &o.join("state.json"),
+            &format!("{}\n", state.to_json_pretty()),
+        )?;
+    }
+    Ok(Some(state))
 }
 
 /// What a `--robot` run prints and leaves in its folder: the summary's first lines
