@@ -1,11 +1,13 @@
 //! Plain data shared by every phase of bloxnet: block sets, designs, inventory
 //! matching and the input errors they produce, the benchmark's object list
-//! ([`objects`]) and the seeded randomness every phase draws from ([`rng`]).
+//! ([`objects`]), the seeded randomness every phase draws from ([`rng`]) and the
+//! whole-file writes every result goes through ([`atomic`]).
 //!
 //! Everything here is in millimetres and degrees, exactly as people and VLMs write
 //! it; the simulator converts to SI at its own boundary. Nothing here does I/O
-//! beyond reading a named file, so every phase can use it.
+//! beyond reading a named file and [`atomic`]'s writes, so every phase can use it.
 
+pub mod atomic;
 pub mod blockset;
 pub mod design;
 pub mod error;

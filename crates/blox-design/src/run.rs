@@ -145,21 +145,9 @@ impl RunFolder {
         self.root.join("candidates").join(k.to_string())
     }
 
-    /// Writes a file whole (temporary file, then rename).
+    /// Writes a file whole ([`blox_core::atomic::write_atomic`]).
     pub fn write(&self, path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-        if let Some(p) = path.parent() {
-            std::fs::create_dir_all(p).map_err(RunError::io("create", p))?;
-        }
-        static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let name = path
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = path.with_file_name(format!(".{name}.{}.{n}.partial", std::process::id()));
-        std::fs::write(&tmp, bytes)
-            .and_then(|_| std::fs::rename(&tmp, path))
-            .map_err(RunError::io("write", path))
+        blox_core::atomic::write_atomic(path, bytes).map_err(RunError::io("write", path))
     }
 
     fn write_json(&self, path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {

@@ -352,6 +352,9 @@ pub async fn run_batch(
     if !problems.is_empty() {
         return Err(EvalError::Input(problems.join("; ")));
     }
+    // What a killed earlier run was writing (objects.json, the summary) goes; the
+    // object folders it was writing are cleared when their objects are redone.
+    crate::remove_stale_partials(dir)?;
     prepare_dir(dir, list)?;
     let started = Instant::now();
     let mut rows: Vec<Option<ObjectRow>> = vec![None; list.len()];

@@ -13,10 +13,17 @@
 //! Means are over designs (each design weighs the same, as the paper's rows do).
 //! Designs run in parallel (rayon), and so do the trials of each design; the
 //! numbers depend on the seed only.
+//!
+//! Resumable: each design's row is written (atomically) to
+//! `eval/constructability/<slug>.json` as soon as it is done, with the settings and
+//! the batch's `DONE` marker it was computed from. A rerun with the same settings
+//! takes the rows it finds instead of running them again (a killed run loses only
+//! the designs in flight), so its [`RESULTS`] equal an uninterrupted run's except for
+//! the timings (`seconds`, `wall_seconds`).
 
-use crate::batch::{object_dir, read_done};
+use crate::batch::{DoneMarker, object_dir, read_done};
 use crate::objects::ObjectList;
-use crate::{EvalError, write_atomic};
+use crate::{EvalError, read_json, remove_stale_partials, write_atomic};
 use blox_core::{BlockSet, Design};
 use blox_robot::Workcell;
 pub use blox_twin::RedesignNote;
@@ -30,6 +37,11 @@ use std::time::Instant;
 
 /// Where the results go, under the batch folder.
 pub const RESULTS: &str = "eval/constructability.json";
+/// Where each design's row is kept until the results are written (and after, for
+/// the next rerun): `ROWS/<slug>.json`.
+pub const ROWS: &str = "eval/constructability";
+/// Format tag of a design's row file.
+const ROW_FORMAT: &str = "bloxnet-constructability-row/1";
 
 /// Settings of a constructability run.
 #[derive(Clone)]
@@ -63,6 +75,37 @@ impl ConstructabilityOptions {
             blockset: None,
         }
     }
+}
+
+/// A design's row as kept in [`ROWS`]: valid for a rerun only if `key` is the same.
+#[derive(Serialize, Deserialize)]
+struct RowFile {
+    format: String,
+    key: serde_json::Value,
+    row: DesignRow,
+}
+
+/// What a design's row depends on: the settings and the batch's `DONE` marker of the
+/// design (redesigning the object in the batch writes a new marker, so the row is
+/// computed again).
+fn row_key(opts: &ConstructabilityOptions, marker: &DoneMarker) -> serde_json::Value {
+    serde_json::json!({
+        "trials": opts.trials,
+        "seed": opts.seed,
+        "table_ii": opts.table_ii,
+        "table_iii": opts.table_iii,
+        "workcell": opts.workcell,
+        "twin": opts.twin,
+        // BlockSet has no serde form; its Debug text names every type and size.
+        "blockset": opts.blockset.as_ref().map(|b| format!("{b:?}")),
+        "done": marker,
+    })
+}
+
+/// The row of an earlier run with the same key, if one is there and readable.
+fn earlier_row(path: &Path, key: &serde_json::Value) -> Option<DesignRow> {
+    let f: RowFile = read_json(path).ok()?;
+    (f.format == ROW_FORMAT && f.key == *key).then_some(f.row)
 }
 
 /// One condition of one design.
@@ -239,6 +282,7 @@ fn evaluate(
     dir: &Path,
     list: &ObjectList,
     index: usize,
+    marker: &DoneMarker,
     opts: &ConstructabilityOptions,
 ) -> DesignRow {
     let o = &list.objects()[index];
@@ -254,7 +298,6 @@ fn evaluate(
         error: None,
     };
     let folder = object_dir(dir, &o.slug());
-    let marker = read_done(dir, &o.slug()).expect("only finished designs are evaluated");
     let set = match &opts.blockset {
         Some(s) => s.clone(),
         None if folder.join("blockset.json").exists() => {
@@ -339,16 +382,37 @@ pub fn run_constructability(
             }
         )));
     }
+    let rows_dir = dir.join(ROWS);
+    for d in [dir.to_path_buf(), dir.join("eval"), rows_dir.clone()] {
+        remove_stale_partials(&d)?;
+    }
     let done = AtomicUsize::new(0);
     let designs: Vec<DesignRow> = chosen
         .par_iter()
-        .map(|&i| {
-            let row = evaluate(dir, list, i, opts);
+        .map(|&i| -> Result<DesignRow, EvalError> {
+            let slug = list.objects()[i].slug();
+            let marker = read_done(dir, &slug).expect("only finished designs are evaluated");
+            let key = row_key(opts, &marker);
+            let path = rows_dir.join(format!("{slug}.json"));
+            let row = match earlier_row(&path, &key) {
+                Some(row) => row,
+                None => {
+                    let row = evaluate(dir, list, i, &marker, opts);
+                    let file = RowFile {
+                        format: ROW_FORMAT.into(),
+                        key,
+                        row,
+                    };
+                    let text = serde_json::to_string_pretty(&file).expect("row serialises");
+                    write_atomic(&path, text.as_bytes())?;
+                    file.row
+                }
+            };
             let k = done.fetch_add(1, Ordering::SeqCst) + 1;
             progress(&row, k, chosen.len());
-            row
+            Ok(row)
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     let report = ConstructabilityReport {
         format: "bloxnet-constructability/1".into(),
         trials: opts.trials,

@@ -167,29 +167,19 @@ pub enum RankingError {
     NoLabel(usize),
 }
 
-/// Writes a file whole: a temporary name in the same folder, then a rename, so a
-/// reader (or a resumed batch) never sees half a file.
+/// Writes a file whole ([`blox_core::atomic::write_atomic`]: a temporary name in
+/// the same folder, then a rename), so a reader (or a resumed batch) never sees half
+/// a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    if let Some(p) = path.parent() {
-        std::fs::create_dir_all(p).map_err(|e| EvalError::file("create", p, e))?;
-    }
-    let name = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(
-        ".{name}.{}.{}.partial",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::write(&tmp, bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            EvalError::file("write", path, e)
-        })
+    blox_core::atomic::write_atomic(path, bytes).map_err(|e| EvalError::file("write", path, e))
+}
+
+/// Clears what writers killed mid-write left in `dir` (see
+/// [`blox_core::atomic::remove_stale_partials`]), so a rerun leaves no half files.
+pub(crate) fn remove_stale_partials(dir: &Path) -> Result<(), EvalError> {
+    blox_core::atomic::remove_stale_partials(dir)
+        .map(|_| ())
+        .map_err(|e| EvalError::file("clear", dir, e))
 }
 
 /// Reads a JSON file of ours into `T`.

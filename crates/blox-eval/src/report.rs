@@ -61,6 +61,10 @@ fn pct(x: f64) -> String {
 
 /// Writes report.md, report.json, the contact sheet and the plots into `dir`.
 pub fn write_report(dir: &Path, list: &ObjectList) -> Result<ReportFiles, EvalError> {
+    // Leftovers of a report killed mid-write.
+    for d in [dir.to_path_buf(), dir.join("plots")] {
+        crate::remove_stale_partials(&d)?;
+    }
     let st = states(dir, list);
     let recog: Option<RecognizabilityReport> = {
         let p = dir.join(recognizability::RESULTS);

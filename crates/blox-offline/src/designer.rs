@@ -392,11 +392,14 @@ pub fn copy_best_pictures(
     ] {
         if cdir.join(from).exists() {
             let dest = run_folder.join("best").join(to);
-            std::fs::copy(cdir.join(from), &dest).map_err(|source| crate::OfflineError::Io {
-                action: "write",
-                path: dest.clone(),
-                source,
-            })?;
+            // Read, then written whole: a copy killed halfway would leave half a picture.
+            std::fs::read(cdir.join(from))
+                .and_then(|bytes| blox_core::atomic::write_atomic(&dest, &bytes))
+                .map_err(|source| crate::OfflineError::Io {
+                    action: "write",
+                    path: dest.clone(),
+                    source,
+                })?;
         }
     }
     Ok(())

@@ -124,18 +124,9 @@ impl<V: Vlm> CachedVlm<V> {
                 "finish_reason": r.finish_reason,
             },
         });
-        let tmp = parent.join(format!(
-            ".{key}.{}.{:?}.tmp",
-            std::process::id(),
-            std::thread::current().id()
-        ));
         let text = serde_json::to_string_pretty(&entry).expect("entry serialises");
-        std::fs::write(&tmp, text)
-            .and_then(|_| std::fs::rename(&tmp, &path))
-            .map_err(|e| {
-                let _ = std::fs::remove_file(&tmp);
-                VlmError::Cache(format!("cannot write {}: {e}", path.display()))
-            })
+        blox_core::atomic::write_atomic(&path, text.as_bytes())
+            .map_err(|e| VlmError::Cache(format!("cannot write {}: {e}", path.display())))
     }
 
     async fn call(&self, request: &ChatRequest) -> Result<ChatResponse, VlmError> {

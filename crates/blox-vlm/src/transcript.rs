@@ -128,7 +128,7 @@ impl Transcript {
                                             let path = dir.join(&name);
                                             if !path.exists() {
                                                 std::fs::create_dir_all(dir.join("images"))?;
-                                                std::fs::write(&path, &bytes)?;
+                                                blox_core::atomic::write_atomic(&path, &bytes)?;
                                             }
                                             name
                                         }
@@ -151,7 +151,7 @@ impl Transcript {
             }
             printed.insert(&e.conversation, r.messages.len() + 1);
         }
-        std::fs::write(dir.join(file_name), out)
+        blox_core::atomic::write_atomic(&dir.join(file_name), out.as_bytes())
     }
 }
 
