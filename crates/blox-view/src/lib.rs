@@ -33,4 +33,4 @@ pub use gltf::{GltfOptions, to_glb, to_gltf_json};
 pub use instructions::{InstructionOptions, Instructions, write_instructions};
 pub use parts::type_labels;
 pub use run::RunFolderView;
-pub use server::{Server, ServerHandle};
+pub use server::{Server, ServerHandle, ServerStats};

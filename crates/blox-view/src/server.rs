@@ -1,4 +1,4 @@
-//! The viewer's HTTP server: std::net, one thread per connection, HTTP/1.1 GET and
+//! The viewer's HTTP server: std::net, a thread per connection served, HTTP/1.1 GET and
 //! HEAD with `Connection: close`. That is all a local page needs, and it keeps the
 //! CLI free of an async runtime for this command.
 //!
@@ -13,6 +13,14 @@
 //!
 //! Safety: the CLI binds 127.0.0.1 unless told otherwise; every `/files/` path is
 //! checked by [`RunFolderView::resolve`] (no `..`, no absolute paths, no symlinks out).
+//!
+//! Under load the server stays bounded: at most [`MAX_CONNECTIONS`] connections are
+//! served at once (by as many threads, started as needed and then kept); up to
+//! [`MAX_REFUSING`] more are read and answered `503` by threads of their own (so
+//! the client gets an answer, not a reset);
+//! beyond that a connection is closed at once. A client has [`Server::read_timeout`]
+//! (10 s by default) to send its whole request head, however slowly it trickles in,
+//! so idle or slow connections cannot hold the threads.
 
 use crate::assets::asset;
 use crate::error::ViewError;
@@ -20,14 +28,19 @@ use crate::gltf::{GltfOptions, to_glb};
 use crate::run::{RunFolderView, Which};
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Duration;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
-/// Connections served at once; more get 503 at once rather than piling up threads.
-const MAX_CONNECTIONS: usize = 64;
+/// Connections served at once; more get 503 rather than piling up threads.
+pub const MAX_CONNECTIONS: usize = 64;
+/// Connections over [`MAX_CONNECTIONS`] answered 503 at once; more are closed.
+pub const MAX_REFUSING: usize = 8;
 /// Largest request head read (bytes); a GET needs far less.
 const MAX_HEAD: usize = 16 * 1024;
+/// Time a refused client has to send its request before the 503.
+const REFUSE_READ: Duration = Duration::from_secs(1);
 
 /// A response before it goes on the wire.
 #[derive(Clone, Debug, PartialEq)]
@@ -188,11 +201,17 @@ fn write_response(stream: &mut TcpStream, r: &Response, head_only: bool) -> std:
     stream.flush()
 }
 
-/// Reads the request head; `None` if the client sent nothing usable in time.
-fn read_head(stream: &mut TcpStream) -> Option<(String, String)> {
+/// Reads the request head; `None` if the client sent nothing usable before
+/// `deadline` (which bounds the whole head, not each read).
+fn read_head(stream: &mut TcpStream, deadline: Instant) -> Option<(String, String)> {
     let mut buf = Vec::with_capacity(1024);
     let mut chunk = [0u8; 2048];
     loop {
+        let left = deadline.checked_duration_since(Instant::now())?;
+        if left.is_zero() {
+            return None;
+        }
+        stream.set_read_timeout(Some(left)).ok()?;
         let n = stream.read(&mut chunk).ok()?;
         if n == 0 {
             break;
@@ -211,11 +230,10 @@ fn read_head(stream: &mut TcpStream) -> Option<(String, String)> {
     Some((method, target))
 }
 
-fn serve_connection(run: &RunFolderView, mut stream: TcpStream) {
-    let _ = stream.set_read_timeout(Some(Duration::from_secs(10)));
+fn serve_connection(run: &RunFolderView, mut stream: TcpStream, read_timeout: Duration) {
     let _ = stream.set_write_timeout(Some(Duration::from_secs(30)));
     let _ = stream.set_nodelay(true);
-    let resp = match read_head(&mut stream) {
+    let resp = match read_head(&mut stream, Instant::now() + read_timeout) {
         Some((method, target)) => {
             let r = handle(run, &method, &target);
             let _ = write_response(&mut stream, &r, method == "HEAD");
@@ -226,11 +244,115 @@ fn serve_connection(run: &RunFolderView, mut stream: TcpStream) {
     let _ = write_response(&mut stream, &resp, false);
 }
 
+/// Answers 503 after reading the request, so the client sees the answer: closing
+/// a socket with its request unread would reset the connection instead.
+fn refuse_connection(mut stream: TcpStream) {
+    let _ = stream.set_write_timeout(Some(REFUSE_READ));
+    let _ = read_head(&mut stream, Instant::now() + REFUSE_READ);
+    let _ = write_response(&mut stream, &Response::text(503, "busy"), false);
+}
+
+/// What the server is doing, for tests and benches (all counts since it started,
+/// except `active` and `refusing`).
+#[derive(Debug, Default)]
+pub struct ServerStats {
+    /// Connections being served now, and the most ever at once.
+    pub active: AtomicUsize,
+    pub peak_active: AtomicUsize,
+    /// Connections being answered 503 now, and how many were.
+    pub refusing: AtomicUsize,
+    pub refused: AtomicUsize,
+    /// Connections closed unanswered (over both limits).
+    pub dropped: AtomicUsize,
+}
+
+/// At most `max` threads doing `work` on connections, started as needed and then
+/// kept, so the thread count has a hard bound (threads that were spawned per
+/// connection would still be exiting while their replacements start).
+struct Pool {
+    /// Threads waiting for a connection.
+    idle: Arc<AtomicUsize>,
+    started: AtomicUsize,
+    max: usize,
+    tx: SyncSender<TcpStream>,
+    rx: Arc<Mutex<Receiver<TcpStream>>>,
+    work: Arc<dyn Fn(TcpStream) + Send + Sync>,
+}
+
+impl Pool {
+    fn new(max: usize, work: Arc<dyn Fn(TcpStream) + Send + Sync>) -> Pool {
+        // Room for a connection per thread: a hand-over never blocks.
+        let (tx, rx) = sync_channel(max);
+        Pool {
+            idle: Arc::default(),
+            started: AtomicUsize::new(0),
+            max,
+            tx,
+            rx: Arc::new(Mutex::new(rx)),
+            work,
+        }
+    }
+
+    /// Hands `stream` to an idle thread, or to a new one while there are fewer than
+    /// `max`; gives it back if every thread is busy.
+    fn give(&self, stream: TcpStream) -> Result<(), TcpStream> {
+        let take = |n: usize| n.checked_sub(1);
+        if self
+            .idle
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, take)
+            .is_ok()
+        {
+            // An idle thread was counted out for it; it takes it from the channel.
+            return self.tx.send(stream).map_err(|e| e.0);
+        }
+        let below_max = |n: usize| (n < self.max).then_some(n + 1);
+        if self
+            .started
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, below_max)
+            .is_err()
+        {
+            return Err(stream);
+        }
+        let (idle, rx, work) = (self.idle.clone(), self.rx.clone(), self.work.clone());
+        std::thread::spawn(move || {
+            work(stream);
+            loop {
+                idle.fetch_add(1, Ordering::SeqCst);
+                let next = rx.lock().unwrap_or_else(|e| e.into_inner()).recv();
+                match next {
+                    Ok(s) => work(s),
+                    // The server stopped (the pool, and its sender, dropped).
+                    Err(_) => break,
+                }
+            }
+        });
+        Ok(())
+    }
+}
+
+/// Counts `count` up for the life of the guard.
+struct Busy<'a>(&'a AtomicUsize);
+
+impl<'a> Busy<'a> {
+    fn new(count: &'a AtomicUsize) -> Busy<'a> {
+        count.fetch_add(1, Ordering::SeqCst);
+        Busy(count)
+    }
+}
+
+impl Drop for Busy<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
 /// A bound viewer server for one run folder.
 pub struct Server {
     listener: TcpListener,
     run: Arc<RunFolderView>,
     stop: Arc<AtomicBool>,
+    stats: Arc<ServerStats>,
+    read_timeout: Duration,
 }
 
 impl Server {
@@ -243,7 +365,19 @@ impl Server {
             listener,
             run: Arc::new(run),
             stop: Arc::new(AtomicBool::new(false)),
+            stats: Arc::default(),
+            read_timeout: Duration::from_secs(10),
         })
+    }
+
+    /// How long a client may take to send its request head (default 10 s).
+    pub fn read_timeout(mut self, t: Duration) -> Server {
+        self.read_timeout = t;
+        self
+    }
+
+    pub fn stats(&self) -> Arc<ServerStats> {
+        self.stats.clone()
     }
 
     pub fn local_addr(&self) -> SocketAddr {
@@ -263,33 +397,47 @@ impl Server {
 
     /// Serves until stopped (by [`ServerHandle::stop`]); forever from the CLI.
     pub fn serve(self) {
-        let active = Arc::new(AtomicUsize::new(0));
+        let (run, timeout, stats) = (self.run.clone(), self.read_timeout, self.stats.clone());
+        let serving = Pool::new(
+            MAX_CONNECTIONS,
+            Arc::new(move |stream| {
+                let _busy = Busy::new(&stats.active);
+                stats
+                    .peak_active
+                    .fetch_max(stats.active.load(Ordering::SeqCst), Ordering::SeqCst);
+                serve_connection(&run, stream, timeout);
+            }),
+        );
+        let stats = self.stats.clone();
+        let refusing = Pool::new(
+            MAX_REFUSING,
+            Arc::new(move |stream| {
+                let _busy = Busy::new(&stats.refusing);
+                stats.refused.fetch_add(1, Ordering::SeqCst);
+                refuse_connection(stream);
+            }),
+        );
         for stream in self.listener.incoming() {
             if self.stop.load(Ordering::SeqCst) {
                 break;
             }
-            let Ok(mut stream) = stream else { continue };
-            if active.load(Ordering::SeqCst) >= MAX_CONNECTIONS {
-                let _ = write_response(&mut stream, &Response::text(503, "busy"), false);
-                continue;
+            let Ok(stream) = stream else { continue };
+            if let Err(stream) = serving.give(stream).or_else(|s| refusing.give(s)) {
+                self.stats.dropped.fetch_add(1, Ordering::SeqCst);
+                drop(stream);
             }
-            active.fetch_add(1, Ordering::SeqCst);
-            let (run, active) = (self.run.clone(), active.clone());
-            std::thread::spawn(move || {
-                serve_connection(&run, stream);
-                active.fetch_sub(1, Ordering::SeqCst);
-            });
         }
     }
 
     /// Serves on a background thread (tests, benches).
     pub fn spawn(self) -> ServerHandle {
         let addr = self.local_addr();
-        let stop = self.stop.clone();
+        let (stop, stats) = (self.stop.clone(), self.stats.clone());
         let thread = std::thread::spawn(move || self.serve());
         ServerHandle {
             addr,
             stop,
+            stats,
             thread: Some(thread),
         }
     }
@@ -298,6 +446,7 @@ impl Server {
 /// A server running on a background thread; stopped when dropped.
 pub struct ServerHandle {
     pub addr: SocketAddr,
+    pub stats: Arc<ServerStats>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }

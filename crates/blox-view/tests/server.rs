@@ -1,8 +1,10 @@
 //! The viewer server over real sockets on 127.0.0.1, on the committed fixture run
 //! folder (fixtures/run: 10 candidates and redesign outputs): the page and its
 //! script, the JSON API with resting poses, run files, and the safety rules (only
-//! files inside the run folder; `..`, encoded `..`, absolute paths and symlinks out
-//! are refused; a folder that is not a run is refused with a clear message).
+//! files inside the run folder; `..`, encoded and double-encoded `..`, backslashes,
+//! absolute paths, NUL, overlong paths and symlinks out are refused; a folder that
+//! is not a run is refused with a clear message), and clients that send nothing or
+//! trickle their request cannot hold the server.
 
 use blox_core::Design;
 use blox_view::gltf::parse_glb;
@@ -119,9 +121,19 @@ fn serves_the_page_the_api_and_the_run_files() {
     assert_eq!(raw(&h, "GET", "/files/candidates/0/nope.png").0, 404);
 }
 
+/// Sends `request` as raw bytes; the status of the answer.
+fn raw_bytes(h: &ServerHandle, request: &[u8]) -> (u16, Vec<u8>) {
+    let mut s = TcpStream::connect(h.addr).unwrap();
+    s.write_all(request).unwrap();
+    let mut buf = Vec::new();
+    let _ = s.read_to_end(&mut buf);
+    let status = std::str::from_utf8(&buf[9..12]).unwrap().parse().unwrap();
+    (status, buf)
+}
+
 #[test]
 fn nothing_outside_the_run_folder_is_served() {
-    // A run folder of our own with a symlink that leads out of it.
+    // A run folder of our own with symlinks that lead out of it, and one that stays.
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("view-traversal-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -129,30 +141,156 @@ fn nothing_outside_the_run_folder_is_served() {
     std::fs::copy(run_dir().join("report.json"), dir.join("run/report.json")).unwrap();
     std::fs::write(dir.join("secret.txt"), "secret").unwrap();
     #[cfg(unix)]
-    std::os::unix::fs::symlink(dir.join("secret.txt"), dir.join("run/link.txt")).unwrap();
+    {
+        use std::os::unix::fs::symlink;
+        symlink(dir.join("secret.txt"), dir.join("run/link.txt")).unwrap();
+        symlink(&dir, dir.join("run/linkdir")).unwrap();
+        symlink("/etc", dir.join("run/etc")).unwrap();
+        symlink(dir.join("run/report.json"), dir.join("run/inside.json")).unwrap();
+    }
     let h = start(&dir.join("run"));
     assert_eq!(raw(&h, "GET", "/files/report.json").0, 200);
-    for target in [
+    #[cfg(unix)]
+    assert_eq!(
+        raw(&h, "GET", "/files/inside.json").0,
+        200,
+        "a link that stays inside"
+    );
+    let leaked = |body: &[u8]| {
+        let b = String::from_utf8_lossy(body);
+        b.contains("secret") && !b.contains("forbidden") || b.contains("root:")
+    };
+    let long = format!("/files/{}report.json", "a/".repeat(4000));
+    let longer = format!("/files/{}", "a".repeat(20_000));
+    let mut targets = vec![
         "/files/../secret.txt",
         "/files/candidates/../../secret.txt",
         "/files/%2e%2e/secret.txt",
         "/files/%2E%2E%2Fsecret.txt",
+        "/files/..%2fsecret.txt",
+        "/files/%2e%2e%2f%2e%2e%2fetc%2fpasswd",
+        // Decoded once only: these name files called "%2e%2e" and so on.
+        "/files/%252e%252e/secret.txt",
+        "/files/%252e%252e%252fsecret.txt",
+        "/files/..%5Csecret.txt",
+        "/files/..\\secret.txt",
+        "/files/%5c..%5csecret.txt",
         "/files//etc/passwd",
         "/files/%2Fetc%2Fpasswd",
-        "/files/..%5Csecret.txt",
+        "/files/C:%5Cwindows%5Cwin.ini",
+        "/etc/passwd",
+        "//etc/passwd",
         "/files/./report.json",
+        "/files/report.json%00.png",
+        "/files/%00",
+        "http://x/files/../secret.txt",
+        "/files/linkdir/secret.txt",
+        "/files/etc/passwd",
+        "/files/link.txt",
+        "/files/",
+        &long,
+        &longer,
+    ];
+    if !cfg!(unix) {
+        targets.retain(|t| !t.contains("link") && !t.starts_with("/files/etc"));
+    }
+    for target in targets {
+        let (st, body) = raw_bytes(
+            &h,
+            format!("GET {target} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes(),
+        );
+        let shown = &target[..target.len().min(60)];
+        assert!(matches!(st, 400 | 403 | 404), "{shown} -> {st}");
+        assert!(!leaked(&body), "{shown} leaked");
+    }
+    // What must be refused as outside (403), not merely missing.
+    for target in [
+        "/files/../secret.txt",
+        "/files/%2e%2e/secret.txt",
+        "/files/%2E%2E%2Fsecret.txt",
+        "/files//etc/passwd",
+        "/files/..%5Csecret.txt",
         "/files/report.json%00.png",
         #[cfg(unix)]
         "/files/link.txt",
+        #[cfg(unix)]
+        "/files/linkdir/secret.txt",
+        #[cfg(unix)]
+        "/files/etc/passwd",
     ] {
-        let (st, _, body) = raw(&h, "GET", target);
-        assert_eq!(st, 403, "{target} -> {st}");
+        assert_eq!(raw(&h, "GET", target).0, 403, "{target}");
+    }
+    // A raw NUL byte in the request line.
+    let (st, body) = raw_bytes(
+        &h,
+        b"GET /files/report.json\0../../secret.txt HTTP/1.1\r\n\r\n",
+    );
+    assert!(
+        matches!(st, 400 | 403 | 404) && !leaked(&body),
+        "raw NUL -> {st}"
+    );
+    assert_eq!(raw(&h, "GET", "/files/%zz").0, 400);
+}
+
+#[test]
+fn slow_and_silent_clients_do_not_hold_the_server() {
+    let timeout = std::time::Duration::from_millis(400);
+    let h = Server::bind(&run_dir(), "127.0.0.1:0")
+        .unwrap()
+        .read_timeout(timeout)
+        .spawn();
+    // More silent connections than the server has threads for.
+    let n = blox_view::server::MAX_CONNECTIONS + blox_view::server::MAX_REFUSING + 4;
+    let t = std::time::Instant::now();
+    let silent: Vec<TcpStream> = (0..n)
+        .map(|_| TcpStream::connect(h.addr).unwrap())
+        .collect();
+    for mut s in silent {
+        let mut buf = Vec::new();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+            .unwrap();
+        let _ = s.read_to_end(&mut buf);
+        // Answered 400 (timed out), 503 (over the limit) or closed (over both).
         assert!(
-            !String::from_utf8_lossy(&body).contains("secret\n") && body != b"secret",
-            "{target} leaked"
+            buf.is_empty() || buf.starts_with(b"HTTP/1.1 400") || buf.starts_with(b"HTTP/1.1 503"),
+            "{}",
+            String::from_utf8_lossy(&buf)
         );
     }
-    assert_eq!(raw(&h, "GET", "/files/%zz").0, 400);
+    // Everyone let go within the timeouts (the refusals wait 1 s at most).
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(5),
+        "{:?}",
+        t.elapsed()
+    );
+    // Then one that trickles a byte at a time: the deadline is for the whole head,
+    // not for each read, so it is cut off (400) long before it is done.
+    let t = std::time::Instant::now();
+    let mut slow = TcpStream::connect(h.addr).unwrap();
+    let mut answer = slow.try_clone().unwrap();
+    let trickler = std::thread::spawn(move || {
+        for b in b"GET /api/run HTTP/1.1\r\nHost: x\r\n" {
+            if slow.write_all(&[*b]).is_err() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
+    // Read while it writes: its next byte after the answer may reset the socket.
+    let mut cut = Vec::new();
+    let _ = answer.read_to_end(&mut cut);
+    trickler.join().unwrap();
+    assert!(
+        cut.starts_with(b"HTTP/1.1 400"),
+        "the trickling client: {}",
+        String::from_utf8_lossy(&cut)
+    );
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(5),
+        "{:?}",
+        t.elapsed()
+    );
+    assert_eq!(raw(&h, "GET", "/api/run").0, 200);
 }
 
 #[test]

@@ -216,3 +216,32 @@ fn render_writes_a_png_and_checks_highlight() {
         o.stderr
     );
 }
+
+/// `bloxnet serve` binds 127.0.0.1 unless `--host` says otherwise, and prints its
+/// URL first, alone on stdout.
+#[test]
+fn serve_binds_loopback_unless_told_otherwise() {
+    use std::io::{BufRead, Read, Write};
+    let mut child = support::bin()
+        .args(["serve", s(&fixture("run")), "--port", "0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut url = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut url)
+        .unwrap();
+    let addr = url
+        .trim()
+        .strip_prefix("http://127.0.0.1:")
+        .and_then(|r| r.strip_suffix('/'))
+        .unwrap_or_else(|| panic!("not a loopback URL: {url:?}"));
+    let mut c = std::net::TcpStream::connect(format!("127.0.0.1:{addr}")).unwrap();
+    write!(c, "GET /api/run HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let mut answer = String::new();
+    c.read_to_string(&mut answer).unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+}
