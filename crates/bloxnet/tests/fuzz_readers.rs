@@ -608,6 +608,10 @@ fn mutated_files_never_panic_and_refusals_name_the_file() {
     }
     println!("fuzz seed {seed}:\n{}", lines.join("\n"));
     assert!(all >= 14 * cases(), "{all} cases");
+    if std::env::var("FUZZ_CASES").is_err() {
+        // The README's figure.
+        assert_eq!(all, 11_200, "README: \"11 200 mutated files\"");
+    }
 }
 
 /// The mutator makes what it says: a duplicated key is in the text twice.
