@@ -22,7 +22,7 @@ use blox_twin::world::TwinWorld;
 use blox_ur::loopback::{Loopback, LoopbackConfig};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use support::{Out, bin, fixture, read_json, repo_root, s, tmp_dir};
+use support::{Out, bin, fixture, loopback_ports, read_json, repo_root, s, tmp_dir};
 
 /// Distinct colours, so touching blocks never look like one.
 const COLORS: [[f64; 3]; 5] = [
@@ -82,12 +82,7 @@ fn expected(plan: &Plan, step: usize) -> Vec<(String, Pose, usize)> {
 /// `bloxnet assemble` of the letter U on the loopback controller, its camera
 /// replaying `rec`; run from the repository root like a user would.
 fn assemble(lb: &Loopback, rec: &Path, out: &Path, extra: &[&str]) -> Out {
-    let ports = format!(
-        "{},{},{}",
-        lb.secondary.port(),
-        lb.rtde.port(),
-        lb.dashboard.port()
-    );
+    let ports = loopback_ports(lb);
     let cmd = format!("bash scripts/replay-capture.sh {}", s(rec));
     let design = fixture("handmade/letter_u.json");
     let mut args = vec![

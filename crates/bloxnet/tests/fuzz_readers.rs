@@ -276,6 +276,11 @@ struct Reader {
     names_the_file: bool,
 }
 
+/// A reader whose accepted value needs no further check.
+fn read_only<T, E: std::fmt::Display>(r: Result<T, E>) -> Outcome {
+    r.map(|_| Ok(())).map_err(|e| e.to_string())
+}
+
 fn accepted(problems: Vec<String>) -> Outcome {
     Ok(if problems.is_empty() {
         Ok(())
@@ -380,9 +385,7 @@ fn readers() -> Vec<Reader> {
             name: "scene",
             corpus: vec![read(fixture("workcell/scene_example.json"))],
             read: Box::new(move |p| {
-                blox_robot::Scene::from_file(p, &set_for_scene)
-                    .map(|_| Ok(()))
-                    .map_err(|e| e.to_string())
+                read_only(blox_robot::Scene::from_file(p, &set_for_scene))
             }),
             names_the_file: true,
         },
@@ -390,9 +393,7 @@ fn readers() -> Vec<Reader> {
             name: "plan",
             corpus: vec![read(fixture("fuzz/plan.json"))],
             read: Box::new(|p| {
-                blox_robot::Plan::from_file(p)
-                    .map(|_| Ok(()))
-                    .map_err(|e| e.to_string())
+                read_only(blox_robot::Plan::from_file(p))
             }),
             names_the_file: true,
         },
@@ -400,9 +401,7 @@ fn readers() -> Vec<Reader> {
             name: "object list",
             corpus: vec![read(fixture("../data/objects.json"))],
             read: Box::new(|p| {
-                blox_eval::ObjectList::from_file(p)
-                    .map(|_| Ok(()))
-                    .map_err(|e| e.to_string())
+                read_only(blox_eval::ObjectList::from_file(p))
             }),
             names_the_file: true,
         },
@@ -493,9 +492,7 @@ fn readers() -> Vec<Reader> {
                 let Ok(body) = serde_json::from_slice::<Value>(&bytes) else {
                     return Err("not JSON".into());
                 };
-                blox_vlm::ChatResponse::from_wire(&body)
-                    .map(|_| Ok(()))
-                    .map_err(|e| e.to_string())
+                read_only(blox_vlm::ChatResponse::from_wire(&body))
             }),
             names_the_file: false,
         },

@@ -12,16 +12,11 @@ use blox_ur::loopback::{Fault, Loopback, LoopbackConfig};
 use serde_json::Value;
 use std::path::Path;
 use std::time::Duration;
-use support::{Out, fixture, read_json, run, s, tmp_dir};
+use support::{Out, fixture, loopback_ports, read_json, run, s, tmp_dir};
 
 /// `bloxnet assemble` of the letter U on `lb` with the example scene.
 fn assemble(lb: &Loopback, extra: &[&str]) -> Out {
-    let ports = format!(
-        "{},{},{}",
-        lb.secondary.port(),
-        lb.rtde.port(),
-        lb.dashboard.port()
-    );
+    let ports = loopback_ports(lb);
     let (design, scene) = (
         fixture("handmade/letter_u.json"),
         fixture("workcell/scene_example.json"),

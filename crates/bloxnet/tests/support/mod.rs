@@ -88,6 +88,17 @@ pub fn printed_blocks() -> PathBuf {
     repo_root().join("data/printed_blocks.json")
 }
 
+/// `--ports` for `assemble --robot 127.0.0.1` on a loopback controller:
+/// secondary, RTDE and dashboard.
+pub fn loopback_ports(lb: &blox_ur::loopback::Loopback) -> String {
+    format!(
+        "{},{},{}",
+        lb.secondary.port(),
+        lb.rtde.port(),
+        lb.dashboard.port()
+    )
+}
+
 /// A path as a command-line argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
