@@ -46,7 +46,8 @@ pub fn debug_image(frame: &RgbdFrame, cam: &CameraModel, report: &PerceptionRepo
     }
     let mut canvas = Canvas::new(&mut img, w as u32, h as u32);
     for d in &report.detections {
-        let t = TINTS[(d.id as usize - 1) % TINTS.len()];
+        // Ids count from 1; a report edited by hand may hold 0.
+        let t = TINTS[(d.id as usize).saturating_sub(1) % TINTS.len()];
         let pts: Vec<Option<DVec2>> = d
             .top
             .corners_mm
