@@ -8,7 +8,12 @@
 //! Units: mm and degrees, world frame (z up).
 
 use crate::math::MM_PER_M;
-use blox_core::json::{number_of, type_name};
+use blox_core::design::MAX_YAW_DEG;
+use blox_core::json::{number_of, show_number, type_name};
+
+/// Farthest a detected block may be from the robot's base (mm, per coordinate): the
+/// cell is a few metres across, so anything beyond ten is a unit mistake.
+const MAX_SCENE_MM: f64 = 10_000.0;
 use blox_core::{Axis, BlockSet, BlockType, Dimensions, InputError, Problem, Shape};
 use glam::{DMat3, DVec3};
 use serde::Serialize;
@@ -204,6 +209,16 @@ impl Scene {
                 Some(Value::Array(a)) if a.len() == 3 => {
                     let v: Vec<Option<f64>> = a.iter().map(|x| number_of(x).ok()).collect();
                     match (v[0], v[1], v[2]) {
+                        (Some(x), Some(y), Some(z))
+                            if [x, y, z].iter().any(|c| c.abs() > MAX_SCENE_MM) =>
+                        {
+                            problems.push(at("position_mm", "is out of range".into()).allowed(
+                                format!(
+                                    "each coordinate from -{MAX_SCENE_MM} up to {MAX_SCENE_MM} mm"
+                                ),
+                            ));
+                            continue;
+                        }
                         (Some(x), Some(y), Some(z)) => [x, y, z],
                         _ => {
                             problems.push(at("position_mm", "has a non-number".into()));
@@ -223,6 +238,13 @@ impl Scene {
                 }
             };
             let yaw = match o.get("yaw_deg").map(number_of) {
+                Some(Ok(y)) if y.abs() > MAX_YAW_DEG => {
+                    problems.push(
+                        at("yaw_deg", format!("{} is out of range", show_number(y)))
+                            .allowed(format!("from -{MAX_YAW_DEG} up to {MAX_YAW_DEG} degrees")),
+                    );
+                    continue;
+                }
                 Some(Ok(y)) => y,
                 None => 0.0,
                 Some(Err(e)) => {
@@ -377,5 +399,16 @@ mod tests {
             t.contains("unknown block type") && t.contains("position_mm"),
             "{t}"
         );
+        // A block 20 m away or turned 1e300 degrees is a mistake, refused with the range.
+        let e = Scene::from_json_str(
+            r#"{"blocks": [{"id": 1, "type": "small-25x25x25-cuboid", "position_mm": [20000, 0, 12.5]},
+                           {"id": 2, "type": "small-25x25x25-cuboid", "position_mm": [0, 0, 12.5], "yaw_deg": 1e300}]}"#,
+            "far.json",
+            &set,
+        )
+        .unwrap_err();
+        let t = e.to_string();
+        assert!(t.contains("-10000 up to 10000 mm"), "{t}");
+        assert!(t.contains("1.000e300 is out of range"), "{t}");
     }
 }
