@@ -62,6 +62,56 @@ pub struct DesignConfig {
     pub max_tokens: u32,
     pub temperatures: Temperatures,
     pub physics: PhysicsParams,
+    /// A picture the design should look like (`design --image`): every design stage
+    /// and the rating see it; `None` for a word alone.
+    pub reference: Option<Reference>,
+}
+
+/// A picture the design is to look like (`bloxnet design --image`): what the model
+/// is shown, and what the run folder records about its source.
+#[derive(Clone, Serialize)]
+pub struct Reference {
+    /// The file's name as given (no folders).
+    pub file: String,
+    /// SHA-256 of the file's bytes (hex).
+    pub sha256: String,
+    /// The copy in the run folder: `input.png` or `input.jpg`.
+    pub copy: String,
+    /// The silhouette the picture was understood as: width x height px.
+    pub mask_px: [usize; 2],
+    /// What was understood, in words (background, kind, colours).
+    pub understood: String,
+    /// The file's bytes (copied into the run folder as `copy`).
+    #[serde(skip)]
+    pub bytes: Vec<u8>,
+    /// The picture as the model sees it (PNG).
+    #[serde(skip)]
+    pub png: Vec<u8>,
+    /// The picture beside its silhouette (PNG): `input-understood.png`.
+    #[serde(skip)]
+    pub understood_png: Vec<u8>,
+}
+
+/// The run folder's picture of what was understood.
+pub const UNDERSTOOD_PNG: &str = "input-understood.png";
+
+// Not derived: the bytes would fill a debug print.
+impl std::fmt::Debug for Reference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Reference")
+            .field("file", &self.file)
+            .field("sha256", &self.sha256)
+            .field("mask_px", &self.mask_px)
+            .field("bytes", &self.bytes.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Reference {
+    /// What design.json records: the file, its hash, the mask's size.
+    pub fn metadata(&self) -> serde_json::Value {
+        serde_json::json!({"file": self.file, "sha256": self.sha256, "mask_px": self.mask_px})
+    }
 }
 
 impl DesignConfig {
@@ -81,6 +131,7 @@ impl DesignConfig {
             max_tokens: 4096,
             temperatures: Temperatures::default(),
             physics: PhysicsParams::default(),
+            reference: None,
         }
     }
 

@@ -22,7 +22,8 @@ use crate::config::DesignConfig;
 use crate::parse::parse_design;
 use crate::progress::Progress;
 use crate::prompts::{
-    self, FeedbackContext, FeedbackFacts, FragileFacts, JitterFall, LookFacts, WeakBlock,
+    self, FeedbackContext, FeedbackFacts, FragileFacts, JitterFall, LookFacts, ReferenceAt,
+    WeakBlock,
 };
 use crate::report::{FeedbackRecord, StageRecord};
 use crate::views::{
@@ -206,12 +207,12 @@ impl CandidateRun<'_> {
         &mut self,
         stage: &str,
         conv: &mut Vec<Message>,
-        prompt: String,
+        prompt: Message,
     ) -> Result<String, String> {
         self.status(stage);
         let t = self.cfg().temperatures.generate;
         let mut rec = StageRecord::new(stage, t);
-        conv.push(Message::user(prompt.clone()));
+        conv.push(prompt);
         let mut answer = String::new();
         for attempt in 0..=self.cfg().max_repairs {
             let label = if attempt == 0 {
@@ -335,15 +336,29 @@ impl CandidateRun<'_> {
         let cfg = self.job.config.clone();
         let mut conv = vec![Message::system(prompts::system_design())];
         let of = Some((self.job.index, cfg.candidates));
-        self.text_stage("describe", &mut conv, prompts::describe(&cfg.target, of))
-            .await?;
+        // With a reference picture it comes with the first prompt; the later stages
+        // are in the same conversation, so each of their requests carries it too.
+        let reference = cfg.reference.as_ref();
+        let later = |p: String| match reference {
+            Some(_) => Message::user(prompts::with_reference(p, ReferenceAt::Above)),
+            None => Message::user(p),
+        };
+        let describe = prompts::describe(&cfg.target, of);
+        let first = match reference {
+            Some(r) => Message::user_with_images(
+                prompts::with_reference(describe, ReferenceAt::Attached),
+                &[&r.png],
+            ),
+            None => Message::user(describe),
+        };
+        self.text_stage("describe", &mut conv, first).await?;
         let set_json = prompts::json_lines(&cfg.blockset.to_value());
-        self.text_stage("plan", &mut conv, prompts::plan(&set_json))
+        self.text_stage("plan", &mut conv, later(prompts::plan(&set_json)))
             .await?;
-        self.text_stage("order", &mut conv, prompts::order())
+        self.text_stage("order", &mut conv, later(prompts::order()))
             .await?;
         self.status("positions");
-        conv.push(Message::user(prompts::positions()));
+        conv.push(later(prompts::positions()));
         let (outcome, rec) = self
             .json_stage("positions", "design", &mut conv, cfg.temperatures.generate)
             .await?;
@@ -505,7 +520,15 @@ impl CandidateRun<'_> {
             record.images.push(file.clone());
             self.draft.images.push((file, png.clone()));
         }
-        let refs: Vec<&[u8]> = images.iter().map(|(_, png)| png.as_slice()).collect();
+        let mut refs: Vec<&[u8]> = images.iter().map(|(_, png)| png.as_slice()).collect();
+        // A fresh conversation: the reference picture is attached again, last.
+        let prompt = match &cfg.reference {
+            Some(r) => {
+                refs.push(&r.png);
+                prompts::with_reference(prompt, ReferenceAt::Last)
+            }
+            None => prompt,
+        };
         let mut conv = vec![
             Message::system(prompts::system_design()),
             Message::user_with_images(prompt, &refs),

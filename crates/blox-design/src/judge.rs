@@ -175,7 +175,14 @@ impl Judge for VlmJudge {
                 }
             }
             if rating.error.is_none() {
-                conv.push(Message::user(prompts::rate_score(&cfg.target)));
+                // With a reference picture the score is how well the render matches it
+                // (the blind first turn does not see it: it would give the answer away).
+                conv.push(match &cfg.reference {
+                    Some(r) => {
+                        Message::user_with_images(prompts::rate_match(&cfg.target), &[&r.png])
+                    }
+                    None => Message::user(prompts::rate_score(&cfg.target)),
+                });
                 let mut tries = 0;
                 loop {
                     tries += 1;
@@ -242,7 +249,15 @@ impl Judge for VlmJudge {
             let mut out = Comparison::default();
             let mut conv = vec![
                 Message::system(system_judge()),
-                Message::user_with_images(prompts::compare(&cfg.target), &[first, second]),
+                match &cfg.reference {
+                    Some(r) => Message::user_with_images(
+                        prompts::compare_reference(&cfg.target),
+                        &[first, second, &r.png],
+                    ),
+                    None => {
+                        Message::user_with_images(prompts::compare(&cfg.target), &[first, second])
+                    }
+                },
             ];
             for tries in 1..=2 {
                 let l = if tries == 1 {

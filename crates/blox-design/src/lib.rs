@@ -32,7 +32,7 @@ pub mod run;
 pub mod select;
 pub mod views;
 
-pub use config::{DesignConfig, MAX_CANDIDATES, MAX_LOOK_ROUNDS, Temperatures};
+pub use config::{DesignConfig, MAX_CANDIDATES, MAX_LOOK_ROUNDS, Reference, Temperatures};
 pub use designer::{CandidateJob, Designer, Draft, LookRequest, VlmDesigner};
 pub use judge::{Judge, Rating, VlmJudge};
 pub use progress::{Progress, Silent};

@@ -25,6 +25,12 @@
 //!   saw and guessed, the rating and its reason, and a request for a revision that
 //!   reads more clearly as the target and keeps every block standing.
 //! - compare: which of two images looks more like the target.
+//! - reference picture (`design --image`): the describe prompt carries the picture
+//!   and says "make it look like this"; plan, order and positions (same
+//!   conversation) and the feedback rounds (fresh ones, the picture attached again)
+//!   say to keep to it; the rating's second turn shows it and asks how well the
+//!   render matches it, and a comparison shows it as image 3. The blind first
+//!   rating turn does not see it: it would give the answer away.
 //!
 //! Every user prompt starts with a heading line `# Step: <stage>` ([`Stage::heading`])
 //! that says which step this is (also what the scripted test server keys on). No
@@ -527,6 +533,60 @@ the build even when each block lands 1 mm off. {}",
     s
 }
 
+/// The line that goes with the reference picture (`design --image`) in a design
+/// stage: `Attached` where the picture comes with the prompt (describe), `Above`
+/// where it is earlier in the conversation (plan, order, positions), `Last` where
+/// it is the last of the prompt's images (feedback rounds).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReferenceAt {
+    Attached,
+    Above,
+    Last,
+}
+
+/// A design prompt with the reference picture's line appended (see [`ReferenceAt`]).
+pub fn with_reference(prompt: String, at: ReferenceAt) -> String {
+    let line = match at {
+        ReferenceAt::Attached => {
+            "The attached picture is the reference: make the model look like this, as seen from the \
+front (its outline, its proportions, its colours)."
+        }
+        ReferenceAt::Above => {
+            "Keep to the reference picture above: seen from the front, the model should match its \
+outline, proportions and colours."
+        }
+        ReferenceAt::Last => {
+            "The last image is the reference picture the design is to look like: keep its outline, \
+proportions and colours."
+        }
+    };
+    format!("{prompt}\n{line}")
+}
+
+/// Rating turn 2 with a reference picture (attached): how well the render matches it.
+pub fn rate_match(target: &str) -> String {
+    format!(
+        "{}\nThe structure was meant to look like the attached reference picture (\"{target}\"). How \
+well does the render match the reference picture? Use this scale:\n1 = nothing in common;\n2 \
+= a faint hint, at most one feature fits;\n3 = some of its parts are there, but the whole \
+does not read as the picture;\n4 = clearly the picture, with several of its parts, \
+proportions or colours right;\n5 = unmistakably the picture: its outline, proportions and \
+colours match.\nAnswer in JSON: {{\"rating\": <1 to 5>, \"reason\": \"...\"}}",
+        Stage::RateScore.heading()
+    )
+}
+
+/// A comparison with the reference picture as image 3.
+pub fn compare_reference(target: &str) -> String {
+    format!(
+        "{}\nTwo block structures were built to look like the reference picture (\"{target}\"). \
+Image 1 is design A, image 2 is design B and image 3 is the reference picture. Which design \
+matches the reference picture better? Judge only the resemblance. Answer in JSON: \
+{{\"better\": \"A\" or \"B\", \"reason\": \"...\"}}",
+        Stage::Compare.heading()
+    )
+}
+
 /// What the two pictures of a design are (rating and look-and-revise).
 pub const TWO_VIEWS: &str = "Image 1 shows it from above at an angle (iso view) and image 2 \
 straight from the front (front view, looking along +y, x to the right, z up).";
@@ -733,9 +793,11 @@ placed."
     fn the_system_prompt_answers_the_models_questions() {
         let s = system_design();
         for needle in [
-            "the viewer stands on the -y side, so the front view looks along +y with +x to the right and z up",
+            "the viewer stands on the -y side, so the front view looks along +y with +x to the right and \
+z up",
             "for an animal or a vehicle usually its profile, its length along x) faces -y",
-            "At yaw 0 a block's written x dimension lies along world x and its y dimension along world y; yaw 90 swaps them.",
+            "At yaw 0 a block's written x dimension lies along world x and its y dimension along world \
+y; yaw 90 swaps them.",
             "A block may rest face to face on the blocks under it, and blocks must never overlap.",
             "so leave 2 to 5 mm between neighbours (a block that lands on its neighbour's edge tips)",
             "The simulation has gravity and friction (coefficient about 0.5 between blocks)",
@@ -776,7 +838,8 @@ placed."
         assert_eq!(Stage::of_prompt(&p), Some(Stage::Revise));
         for needle in [
             "They described it as: \"A flat top on legs.\"",
-            "Their guesses, the most likely first: \"table\", \"giraffe\". A giraffe was only their guess number 2.",
+            "Their guesses, the most likely first: \"table\", \"giraffe\". A giraffe was only their \
+guess number 2.",
             "they rated the resemblance 3 of 5.",
             "keep the parts that already read well",
             "you may add, remove or move blocks",

@@ -236,6 +236,9 @@ pub struct RunReport {
     pub max_feedback_rounds: usize,
     pub max_look_rounds: usize,
     pub image_size: u32,
+    /// The picture the design is to look like (`design --image`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<crate::config::Reference>,
     pub cache: CacheInfo,
     pub candidates: Vec<CandidateReport>,
     pub selection: Option<Selection>,
@@ -287,6 +290,20 @@ impl RunReport {
             self.seed,
             self.candidates_requested
         );
+        if let Some(r) = &self.reference {
+            let _ = writeln!(
+                s,
+                "Reference picture `{}` (sha256 `{}`), copied as `{}`: understood as a {} x {} px \
+silhouette ({}); `{}` shows it.\n",
+                r.file,
+                r.sha256,
+                r.copy,
+                r.mask_px[0],
+                r.mask_px[1],
+                r.understood,
+                crate::config::UNDERSTOOD_PNG
+            );
+        }
         if let Some(b) = &self.best {
             let _ = writeln!(
                 s,

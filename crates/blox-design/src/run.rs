@@ -89,6 +89,10 @@ const OWN_ENTRIES: &[&str] = &[
     "report.json",
     "report.md",
     "blockset.json",
+    // The reference picture (`design --image`) and what was understood of it.
+    "input.png",
+    "input.jpg",
+    crate::config::UNDERSTOOD_PNG,
 ];
 
 impl RunFolder {
@@ -207,6 +211,15 @@ pub async fn run_design(setup: RunSetup, folder: RunFolder) -> Result<RunReport,
     shared
         .folder
         .write(&shared.folder.root.join("blockset.json"), set.as_bytes())?;
+    // The source picture goes into the folder as it was given: the run's input.
+    if let Some(r) = &shared.setup.config.reference {
+        let root = &shared.folder.root;
+        shared.folder.write(&root.join(&r.copy), &r.bytes)?;
+        shared.folder.write(
+            &root.join(crate::config::UNDERSTOOD_PNG),
+            &r.understood_png,
+        )?;
+    }
     write_report(&shared, None, None, "running")?;
 
     let mut tasks = tokio::task::JoinSet::new();
@@ -412,6 +425,7 @@ fn write_report(
         max_feedback_rounds: cfg.max_feedback_rounds,
         max_look_rounds: cfg.look_rounds,
         image_size: cfg.image_size,
+        reference: cfg.reference.clone(),
         cache: shared.setup.cache.clone(),
         totals: totals(shared, &cands, selection.as_ref().map(|s| &s.stats)),
         candidates: cands,
@@ -591,6 +605,11 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     let mut design_out = checked.design.clone();
     design_out.name = Some(cfg.target.clone());
     design_out.metadata.insert("candidate".into(), json!(k));
+    if let Some(r) = &cfg.reference {
+        design_out
+            .metadata
+            .insert("reference_picture".into(), r.metadata());
+    }
     design_out
         .metadata
         .insert("stable".into(), json!(checked.stable()));

@@ -192,6 +192,18 @@ pub fn design_candidate(
             };
             design_text(t, set, name, &o)
         }
+        Target::Picture(sil) => {
+            let o = FitOptions {
+                seed: opts.seed.wrapping_add(k as u64),
+                ..opts.clone()
+            };
+            // No object: the picture's own colours, else the neutral palette.
+            let look = Look {
+                category: resolved.category(),
+                regions: &[],
+            };
+            design_silhouette(sil, set, name, look, &o)
+        }
         Target::Icons(icons) => {
             let icon = &icons[k % icons.len()];
             let o = FitOptions {

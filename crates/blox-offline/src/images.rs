@@ -25,6 +25,11 @@ fn png(img: &RgbImage) -> Vec<u8> {
 
 /// The silhouette's pixels in black on white, as PNG.
 pub fn silhouette_png(s: &Silhouette) -> Vec<u8> {
+    png(&silhouette_image(s))
+}
+
+/// The silhouette's pixels (its colours, else near-black) on white.
+pub fn silhouette_image(s: &Silhouette) -> RgbImage {
     let mut img = RgbImage::from_pixel(s.width as u32, s.height as u32, Rgb(BACKGROUND));
     for y in 0..s.height {
         for x in 0..s.width {
@@ -37,7 +42,7 @@ pub fn silhouette_png(s: &Silhouette) -> Vec<u8> {
             }
         }
     }
-    png(&img)
+    img
 }
 
 /// The front-view rectangle of a dropped block `[x0, x1, z0, z1]` (mm; yaw 0).

@@ -7,6 +7,8 @@
 //!   imported Iconify sets, `letter U`, `word HI`), with close matches on a miss.
 //! - [`icon`], [`raster`]: Iconify JSON sets and their rasterisation (resvg) to a
 //!   cleaned occupancy mask, colours kept where the icon has them.
+//! - [`picture`]: a PNG or JPEG (`design --image`) understood as the same kind of
+//!   silhouette: background from the border, sketches closed and filled, colours.
 //! - [`font`]: the block font (5-row glyphs of 25 mm cells).
 //! - [`fit`], [`statics`]: the search (greedy, then simulated annealing, over block
 //!   orientation, x and drop order, at several scales, with a static-stability screen
@@ -35,6 +37,7 @@ pub mod font;
 pub mod icon;
 pub mod images;
 pub mod library;
+pub mod picture;
 pub mod raster;
 pub mod statics;
 
@@ -46,4 +49,5 @@ pub use error::OfflineError;
 pub use fit::{Fit, FitOptions, fit};
 pub use icon::{Attribution, Icon, IconSet};
 pub use library::{Library, LookupError, Resolved, Target};
+pub use picture::{Picture, PictureError, read_picture};
 pub use raster::{Silhouette, silhouette_of};

@@ -75,6 +75,8 @@ pub enum Target {
     Icons(Vec<Icon>),
     /// Text for the block font (upper case).
     Text(String),
+    /// A picture's silhouette (`design --image`; see [`crate::picture`]).
+    Picture(std::sync::Arc<crate::raster::Silhouette>),
 }
 
 /// A resolved query.

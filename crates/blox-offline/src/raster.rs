@@ -181,20 +181,10 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
     let w = ((bw * s).round() as u32).max(1);
     let h = ((bh * s).round() as u32).max(1);
     let img = render(d, [bx, by, bw, bh], (w, h))?;
-    let mut mask: Vec<bool> = img.alpha.iter().map(|&a| a >= 0.5).collect();
+    let drawn: Vec<bool> = img.alpha.iter().map(|&a| a >= 0.5).collect();
     let (w, h) = (img.w, img.h);
-    let r = ((long_side as f64 * 0.01).round() as usize).max(1);
-    mask = close(&mask, w, h, r);
-    drop_specks(&mut mask, w, h, 0.01);
-    fill_small_holes(&mut mask, w, h, 0.02);
-    // Colours: only when a good part of the icon is not the single ink (black).
-    let opaque: Vec<usize> = (0..w * h).filter(|&i| img.alpha[i] >= 0.5).collect();
-    let coloured = opaque
-        .iter()
-        .filter(|&&i| img.rgb[i].iter().copied().max().unwrap_or(0) > 60)
-        .count();
-    let has_colour = !opaque.is_empty() && coloured as f64 > 0.15 * opaque.len() as f64;
-    let colors = has_colour.then(|| fill_colours(&img, &mask));
+    let mask = clean(&drawn, w, h);
+    let colors = has_own_colours(&drawn, &img.rgb).then(|| fill_colours(w, h, &drawn, &img.rgb, &mask));
     crop(Silhouette {
         width: w,
         height: h,
@@ -207,22 +197,52 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
     .ok_or_else(|| OfflineError::NothingLeft(icon.attribution.source.clone()))
 }
 
-/// Colours of the mask's pixels: the icon's own where it is opaque, else the nearest
-/// opaque pixel's along the row (filled holes and closed cuts get their neighbours').
-fn fill_colours(img: &Rgba, mask: &[bool]) -> Vec<[u8; 3]> {
-    let (w, h) = (img.w, img.h);
+/// The cleaning every silhouette gets, icon or picture (`drawn`: what it covers,
+/// `w` x `h`, row-major): thin cuts closed (radius 1% of the longer side), specks
+/// below 1% of the area dropped, enclosed holes below 2% of the raster filled.
+pub(crate) fn clean(drawn: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let r = ((w.max(h) as f64 * 0.01).round() as usize).max(1);
+    let mut mask = close(drawn, w, h, r);
+    drop_specks(&mut mask, w, h, 0.01);
+    fill_small_holes(&mut mask, w, h, 0.02);
+    mask
+}
+
+/// Whether the drawn pixels have colours of their own: more than 15% of them are
+/// not the one dark ink (an icon's black, a silhouette's fill).
+pub(crate) fn has_own_colours(drawn: &[bool], rgb: &[[u8; 3]]) -> bool {
+    let (mut n, mut coloured) = (0usize, 0usize);
+    for (&d, c) in drawn.iter().zip(rgb) {
+        if d {
+            n += 1;
+            coloured += (c.iter().copied().max().unwrap_or(0) > 60) as usize;
+        }
+    }
+    n > 0 && coloured as f64 > 0.15 * n as f64
+}
+
+/// Colours of the mask's pixels: the source's own where it is drawn, else the
+/// nearest drawn pixel's along the row (filled holes and closed cuts get their
+/// neighbours').
+pub(crate) fn fill_colours(
+    w: usize,
+    h: usize,
+    drawn: &[bool],
+    rgb: &[[u8; 3]],
+    mask: &[bool],
+) -> Vec<[u8; 3]> {
     let mut out = vec![[255, 255, 255]; w * h];
     for y in 0..h {
         let row = y * w;
         let mut last: Option<[u8; 3]> = None;
         for x in 0..w {
             let i = row + x;
-            if img.alpha[i] >= 0.5 {
-                last = Some(img.rgb[i]);
+            if drawn[i] {
+                last = Some(rgb[i]);
             }
             if mask[i] {
-                out[i] = if img.alpha[i] >= 0.5 {
-                    img.rgb[i]
+                out[i] = if drawn[i] {
+                    rgb[i]
                 } else {
                     last.unwrap_or([128, 128, 128])
                 };
@@ -259,7 +279,7 @@ pub fn crop(s: Silhouette) -> Option<Silhouette> {
 }
 
 /// Max (dilate) or min (erode) over a (2r+1)-square, separably.
-fn morph(m: &[bool], w: usize, h: usize, r: usize, dilate: bool) -> Vec<bool> {
+pub(crate) fn morph(m: &[bool], w: usize, h: usize, r: usize, dilate: bool) -> Vec<bool> {
     let pass = |src: &[bool], horizontal: bool| -> Vec<bool> {
         let mut out = vec![false; w * h];
         let (n_lines, len) = if horizontal { (h, w) } else { (w, h) };
@@ -314,7 +334,7 @@ pub fn close(m: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
 
 /// 4-connected components of pixels equal to `value`: (label per pixel, sizes,
 /// whether each touches the border).
-fn components(m: &[bool], w: usize, h: usize, value: bool) -> (Vec<u32>, Vec<usize>, Vec<bool>) {
+pub(crate) fn components(m: &[bool], w: usize, h: usize, value: bool) -> (Vec<u32>, Vec<usize>, Vec<bool>) {
     let mut label = vec![u32::MAX; w * h];
     let mut sizes = Vec::new();
     let mut border = Vec::new();
@@ -359,7 +379,7 @@ fn components(m: &[bool], w: usize, h: usize, value: bool) -> (Vec<u32>, Vec<usi
 }
 
 /// Removes filled components smaller than `fraction` of all filled pixels.
-fn drop_specks(m: &mut [bool], w: usize, h: usize, fraction: f64) {
+pub(crate) fn drop_specks(m: &mut [bool], w: usize, h: usize, fraction: f64) {
     let total = m.iter().filter(|&&v| v).count() as f64;
     let (label, sizes, _) = components(m, w, h, true);
     for i in 0..w * h {
