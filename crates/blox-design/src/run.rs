@@ -215,10 +215,9 @@ pub async fn run_design(setup: RunSetup, folder: RunFolder) -> Result<RunReport,
     if let Some(r) = &shared.setup.config.reference {
         let root = &shared.folder.root;
         shared.folder.write(&root.join(&r.copy), &r.bytes)?;
-        shared.folder.write(
-            &root.join(crate::config::UNDERSTOOD_PNG),
-            &r.understood_png,
-        )?;
+        shared
+            .folder
+            .write(&root.join(crate::config::UNDERSTOOD_PNG), &r.understood_png)?;
     }
     write_report(&shared, None, None, "running")?;
 

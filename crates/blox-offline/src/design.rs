@@ -81,7 +81,11 @@ impl Look<'_> {
     /// Where the colours come from, for design.json.
     fn source(&self, sil: &Silhouette) -> String {
         if sil.colors.is_some() {
-            if sil.attribution.source.starts_with(crate::picture::SOURCE_PREFIX) {
+            if sil
+                .attribution
+                .source
+                .starts_with(crate::picture::SOURCE_PREFIX)
+            {
                 "from the picture".into()
             } else {
                 "from the icon".into()

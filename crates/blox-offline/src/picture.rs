@@ -130,7 +130,10 @@ pub enum Background {
     Transparent,
     /// A plain colour (its mean over the picture, `#rrggbb`); `noise` is the border's
     /// median distance from the fitted plane (0-441).
-    Plain { colour: String, noise: f64 },
+    Plain {
+        colour: String,
+        noise: f64,
+    },
 }
 
 impl Background {
@@ -201,9 +204,10 @@ pub struct Picture {
 /// Reads `path` and understands it as a silhouette labelled `label`.
 pub fn read_picture(path: &Path, label: &str) -> Result<Picture, PictureError> {
     let bytes = blox_core::json::read_bytes(path)?;
-    let file = path
-        .file_name()
-        .map_or_else(|| path.display().to_string(), |f| f.to_string_lossy().into_owned());
+    let file = path.file_name().map_or_else(
+        || path.display().to_string(),
+        |f| f.to_string_lossy().into_owned(),
+    );
     picture_from_bytes(bytes, &file, label)
 }
 
@@ -385,8 +389,13 @@ fn plain_background(rgb: &[[f64; 3]], w: usize, h: usize) -> (Plane, f64, f64) {
             })
             .collect();
         // Within 20-40 of the plane: noise widens it, a busy border cannot.
-        let limit = |noise: f64| (3.0 * noise).clamp(FOREGROUND_DISTANCE / 2.0, FOREGROUND_DISTANCE);
-        let near: Vec<f64> = d.iter().copied().filter(|&x| x < FOREGROUND_DISTANCE).collect();
+        let limit =
+            |noise: f64| (3.0 * noise).clamp(FOREGROUND_DISTANCE / 2.0, FOREGROUND_DISTANCE);
+        let near: Vec<f64> = d
+            .iter()
+            .copied()
+            .filter(|&x| x < FOREGROUND_DISTANCE)
+            .collect();
         noise = median(near);
         inlier = d.iter().map(|&x| x < limit(noise)).collect();
     }
@@ -435,7 +444,10 @@ fn understand(
         let limit = (4.0 * noise).max(FOREGROUND_DISTANCE);
         let raw = (0..w * h)
             .map(|i| {
-                let (u, v) = ((i % w) as f64 / (w - 1) as f64, (i / w) as f64 / (h - 1) as f64);
+                let (u, v) = (
+                    (i % w) as f64 / (w - 1) as f64,
+                    (i / w) as f64 / (h - 1) as f64,
+                );
                 opaque[i] && dist(f[i], plane_at(&plane, u, v)) > limit
             })
             .collect();
@@ -647,7 +659,11 @@ mod tests {
         let m = msg(read(&cross));
         assert!(m.contains("touches all four borders"), "{m}");
         let stripes = RgbaImage::from_fn(60, 60, |x, _| {
-            image::Rgba(if (x / 3) % 2 == 0 { [0, 0, 0, 255] } else { [255, 255, 255, 255] })
+            image::Rgba(if (x / 3) % 2 == 0 {
+                [0, 0, 0, 255]
+            } else {
+                [255, 255, 255, 255]
+            })
         });
         let m = msg(read(&stripes));
         assert!(m.contains("no plain background"), "{m}");

@@ -184,7 +184,8 @@ pub fn silhouette_of(icon: &Icon, label: &str, long_side: u32) -> Result<Silhoue
     let drawn: Vec<bool> = img.alpha.iter().map(|&a| a >= 0.5).collect();
     let (w, h) = (img.w, img.h);
     let mask = clean(&drawn, w, h);
-    let colors = has_own_colours(&drawn, &img.rgb).then(|| fill_colours(w, h, &drawn, &img.rgb, &mask));
+    let colors =
+        has_own_colours(&drawn, &img.rgb).then(|| fill_colours(w, h, &drawn, &img.rgb, &mask));
     crop(Silhouette {
         width: w,
         height: h,
@@ -334,7 +335,12 @@ pub fn close(m: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
 
 /// 4-connected components of pixels equal to `value`: (label per pixel, sizes,
 /// whether each touches the border).
-pub(crate) fn components(m: &[bool], w: usize, h: usize, value: bool) -> (Vec<u32>, Vec<usize>, Vec<bool>) {
+pub(crate) fn components(
+    m: &[bool],
+    w: usize,
+    h: usize,
+    value: bool,
+) -> (Vec<u32>, Vec<usize>, Vec<bool>) {
     let mut label = vec![u32::MAX; w * h];
     let mut sizes = Vec::new();
     let mut border = Vec::new();
