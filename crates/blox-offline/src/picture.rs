@@ -23,10 +23,12 @@
 
 use crate::icon::Attribution;
 use crate::images::silhouette_image;
+use crate::library::{Resolved, Target};
 use crate::raster::{
     Silhouette, clean, close, components, crop, fill_colours, fill_small_holes, has_own_colours,
     morph,
 };
+use blox_design::Reference;
 use image::{DynamicImage, ImageFormat, Rgb, RgbImage, RgbaImage, imageops::FilterType};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -42,6 +44,8 @@ pub const MAX_SIDE_PX: u32 = 12_000;
 pub const MIN_SIDE_PX: u32 = 16;
 /// Least RGB distance from the background of a foreground pixel.
 pub const FOREGROUND_DISTANCE: f64 = 40.0;
+/// Height of the picture of what was understood (`input-understood.png`, `silhouettes show --image`).
+pub const UNDERSTOOD_HEIGHT_PX: u32 = 240;
 /// Prefix of a picture's [`Attribution::source`].
 pub const SOURCE_PREFIX: &str = "picture ";
 
@@ -558,6 +562,31 @@ fn scaled(img: &RgbImage, long: u32, filter: FilterType) -> RgbImage {
 }
 
 impl Picture {
+    /// The query the offline designer fits: this picture's silhouette, named `name`.
+    pub fn resolved(&self, name: &str) -> Resolved {
+        Resolved {
+            query: name.to_owned(),
+            target: Target::Picture(std::sync::Arc::new(self.silhouette.clone())),
+            object: None,
+            how: format!("picture {}: {}", self.file, self.seen.summary()),
+        }
+    }
+
+    /// The reference a run shows its model and records (`model_px`: the longer
+    /// side of the picture the model sees).
+    pub fn reference(&self, model_px: u32) -> Reference {
+        Reference {
+            file: self.file.clone(),
+            sha256: self.sha256.clone(),
+            copy: format!("input.{}", self.extension),
+            mask_px: self.seen.mask_px,
+            understood: self.seen.summary(),
+            bytes: self.bytes.clone(),
+            png: self.model_png(model_px),
+            understood_png: self.understood_png(UNDERSTOOD_HEIGHT_PX),
+        }
+    }
+
     /// The picture as a model is shown it: PNG, at most `long` px on its longer side.
     pub fn model_png(&self, long: u32) -> Vec<u8> {
         png(&scaled(&self.preview, long, FilterType::Triangle))

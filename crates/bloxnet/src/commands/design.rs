@@ -9,6 +9,10 @@
 //! makes the candidates instead: the word's silhouette (a shipped or imported icon, or
 //! block-font letters) fitted with blocks, rated by front-view IoU. One line on stderr
 //! says which designer runs; the run folder is the same.
+//!
+//! With `--image PICTURE` the picture is the source: offline its silhouette (see
+//! `blox_offline::picture`) is fitted instead of a word's; with a VLM it is the
+//! reference every stage and the rating see. The word, if any, names the design.
 
 use crate::commands::vlm_args::{Client, VlmArgs, runtime};
 use crate::error::CliError;
@@ -17,14 +21,31 @@ use blox_design::{
     CacheInfo, DesignConfig, Progress, RunFolder, RunSetup, VlmDesigner, VlmJudge, run_design,
     summary_json,
 };
-use blox_offline::{FitOptions, OfflineDesigner, OfflineJudge, copy_best_pictures, front_view_iou};
-use std::path::PathBuf;
+use blox_offline::{
+    FitOptions, OfflineDesigner, OfflineJudge, Picture, copy_best_pictures, front_view_iou,
+    read_picture,
+};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct DesignArgs {
-    /// What to build: a word or short phrase, e.g. "giraffe".
-    pub target: String,
+    /// What to build: a word or short phrase, e.g. "giraffe". With --image it is
+    /// optional: it names the design and tells the VLM what the picture shows
+    /// (default: the picture's file name).
+    #[arg(required_unless_present = "image")]
+    pub target: Option<String>,
+    /// Design from a picture (PNG or JPEG). Offline, the picture becomes the
+    /// silhouette the blocks are fitted to: the background is told from the border
+    /// (one plain colour, a gentle gradient allowed, or transparent), specks and
+    /// small holes are cleaned, a line sketch (dark strokes on white) is closed and
+    /// filled, and the blocks take the picture's colours. With a VLM, every design
+    /// stage and the rating see it as the reference ("make it look like this").
+    /// The run folder keeps a copy (input.png/.jpg), what was understood
+    /// (input-understood.png) and its SHA-256 (design.json, report.md); see
+    /// `bloxnet silhouettes show --image`.
+    #[arg(long, value_name = "PICTURE")]
+    pub image: Option<PathBuf>,
     /// Candidate designs made in parallel (default 10 with a VLM, 1 offline).
     #[arg(long)]
     pub candidates: Option<usize>,
@@ -99,9 +120,29 @@ impl Progress for CandidateProgress {
     }
 }
 
+/// The name a picture's design gets without a word: its file name without the
+/// extension ("house.png" -> "house").
+pub fn picture_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().trim().to_owned())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "picture".to_owned())
+}
+
 pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
     let set = load::blockset(args.blockset.as_deref())?;
-    let mut config = DesignConfig::new(args.target.trim(), set);
+    let name = match (&args.target, &args.image) {
+        (Some(t), _) => t.trim().to_owned(),
+        (None, Some(p)) => picture_name(p),
+        (None, None) => return Err(CliError::Usage("give a word to design, or --image".into())),
+    };
+    // A bad picture is bad input (exit 2): its message says what was seen.
+    let picture = match &args.image {
+        Some(p) => Some(read_picture(p, &name).map_err(CliError::usage)?),
+        None => None,
+    };
+    let mut config = DesignConfig::new(name, set);
+    config.reference = picture.as_ref().map(|p| p.reference(args.image_size));
     // The offline designer: asked for, or no VLM configured (any other VLM setting
     // mistake is still an error).
     let offline = if args.offline {
@@ -112,7 +153,7 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
         None
     };
     if let Some(reason) = offline {
-        return run_offline(args, config, reason);
+        return run_offline(args, config, reason, picture.as_ref());
     }
     config.candidates = args.candidates.unwrap_or(10);
     config.model = args.vlm.model.clone();
@@ -134,6 +175,9 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
     let config = Arc::new(config);
     if !args.json {
         eprintln!("designer: vlm ({} at {endpoint})", config.model);
+        if let Some(p) = &picture {
+            eprintln!("reference picture: {}: {}", p.file, p.seen.summary());
+        }
     }
     let progress = Arc::new(CandidateProgress::new(config.candidates, args.json));
     let setup = RunSetup {
@@ -200,7 +244,12 @@ pub fn run(args: &DesignArgs) -> Result<i32, CliError> {
 }
 
 /// The offline designer's run: same folder, same selection, no network.
-fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Result<i32, CliError> {
+fn run_offline(
+    args: &DesignArgs,
+    mut config: DesignConfig,
+    reason: &str,
+    picture: Option<&Picture>,
+) -> Result<i32, CliError> {
     config.candidates = args.candidates.unwrap_or(1);
     config.model = "none".into();
     config.seed = args.seed;
@@ -209,13 +258,16 @@ fn run_offline(args: &DesignArgs, mut config: DesignConfig, reason: &str) -> Res
     if !problems.is_empty() {
         return Err(CliError::Usage(problems.join("; ")));
     }
-    let lib = crate::commands::silhouettes::library(args.silhouettes_dir.as_deref())?;
-    let resolved = lib
-        .resolve(&config.target)
-        .map_err(|e| CliError::Usage(e.message))?;
+    let resolved = match picture {
+        Some(p) => p.resolved(&config.target),
+        None => crate::commands::silhouettes::library(args.silhouettes_dir.as_deref())?
+            .resolve(&config.target)
+            .map_err(|e| CliError::Usage(e.message))?,
+    };
     let folder = RunFolder::prepare(&args.out).map_err(run_error)?;
     let source = match &resolved.target {
         blox_offline::Target::Text(t) => format!("block font {t:?}"),
+        blox_offline::Target::Picture(_) => "the picture's silhouette".to_owned(),
         blox_offline::Target::Icons(i) => format!(
             "silhouette {} ({}, {})",
             i[0].attribution.source, i[0].attribution.license, i[0].attribution.author

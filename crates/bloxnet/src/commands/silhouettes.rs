@@ -32,9 +32,15 @@ pub enum SilhouettesCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Rasterise the silhouette a name finds to a PNG.
+    /// Rasterise the silhouette a name finds to a PNG; with --image, show what a picture is understood as.
     Show {
-        name: String,
+        #[arg(required_unless_present = "image")]
+        name: Option<String>,
+        /// A PNG or JPEG to understand as `design --image` does: OUT.png shows the
+        /// picture beside the silhouette it becomes (background from the border,
+        /// sketches closed and filled, specks and holes cleaned, colours kept).
+        #[arg(long, value_name = "PICTURE", conflicts_with = "name")]
+        image: Option<PathBuf>,
         /// PNG to write.
         #[arg(short, long)]
         out: PathBuf,
@@ -88,6 +94,7 @@ fn source_of(lib: &Library, name: &str) -> String {
     match lib.resolve(name) {
         Ok(r) => match &r.target {
             Target::Text(_) => "block font".into(),
+            Target::Picture(s) => s.attribution.source.clone(),
             Target::Icons(i) => {
                 let alt = i.len() - 1;
                 let extra = if alt > 0 {
@@ -216,11 +223,19 @@ pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
             }
         }
         SilhouettesCommand::Show {
+            image: Some(picture),
+            out,
+            json,
+            ..
+        } => show_picture(picture, out, *json),
+        SilhouettesCommand::Show {
             name,
             out,
             dir,
             json,
+            ..
         } => {
+            let name = name.as_deref().unwrap_or_default();
             let lib = library(dir.as_deref())?;
             let r = lib.resolve(name).map_err(|e| CliError::Usage(e.message))?;
             let sil = match &r.target {
@@ -230,6 +245,7 @@ pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
                 Target::Icons(i) => {
                     silhouette_of(&i[0], name, DEFAULT_LONG_SIDE_PX).map_err(CliError::usage)?
                 }
+                Target::Picture(s) => (**s).clone(),
             };
             std::fs::write(out, images::silhouette_png(&sil))
                 .map_err(|e| CliError::write(out, e))?;
@@ -256,4 +272,34 @@ pub fn run(cmd: &SilhouettesCommand) -> Result<i32, CliError> {
             Ok(0)
         }
     }
+}
+
+/// `silhouettes show --image PICTURE -o OUT.png`: the picture beside what it is
+/// understood as (bad pictures: exit 2 with what was seen and what to try).
+fn show_picture(picture: &Path, out: &Path, json: bool) -> Result<i32, CliError> {
+    let name = crate::commands::design::picture_name(picture);
+    let p = blox_offline::read_picture(picture, &name).map_err(CliError::usage)?;
+    std::fs::write(
+        out,
+        p.understood_png(blox_offline::picture::UNDERSTOOD_HEIGHT_PX),
+    )
+    .map_err(|e| CliError::write(out, e))?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({"picture": p.file, "sha256": p.sha256,
+                "size_px": p.size_px, "understood": p.seen, "summary": p.seen.summary(),
+                "fill": p.silhouette.fill(), "file": out.display().to_string()}))
+            .unwrap()
+        );
+    } else {
+        println!(
+            "{}: {}, {:.0}% of its box filled -> {}",
+            p.file,
+            p.seen.summary(),
+            100.0 * p.silhouette.fill(),
+            out.display()
+        );
+    }
+    Ok(0)
 }
