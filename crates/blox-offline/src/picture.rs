@@ -58,16 +58,16 @@ pub enum PictureError {
     Read(#[from] blox_core::InputError),
     /// Not a picture format at all.
     #[error(
-        "{file}: not a picture: the file does not start like a PNG or a JPEG; give a .png or .jpg file"
+        "{file}: not a picture: the file does not start like a PNG or a JPEG; try a .png or .jpg file"
     )]
     NotAPicture { file: String },
     /// A picture in a format other than PNG and JPEG.
-    #[error("{file}: a {format} picture; only PNG and JPEG are read: save it as PNG")]
+    #[error("{file}: a {format} picture; only PNG and JPEG are read: try saving it as PNG")]
     Unsupported { file: String, format: String },
     /// A PNG or JPEG that cannot be decoded (damaged, cut short, too large).
     #[error(
         "{file}: the {format} cannot be decoded ({source}); the file may be damaged or cut short: \
-export it again as PNG"
+try exporting it again as PNG"
     )]
     Decode {
         file: String,
@@ -78,7 +78,7 @@ export it again as PNG"
     /// Too few pixels to show a shape.
     #[error(
         "{file}: the picture is {width} x {height} px; it needs at least {MIN_SIDE_PX} px a side: \
-give a larger picture"
+try a larger picture"
     )]
     TooSmall {
         file: String,
@@ -110,7 +110,7 @@ background"
     /// Everything differs from the background's colour.
     #[error(
         "{file}: the picture is all subject: {pct:.0}% of it differs from the {background} of its \
-border, so there is no background to tell the outline from; crop it with some plain background \
+border, so there is no background to tell the outline from; try cropping it with some plain background \
 around the subject"
     )]
     AllForeground {
@@ -121,7 +121,7 @@ around the subject"
     /// The subject touches all four borders: its outline is cut off.
     #[error(
         "{file}: the subject touches all four borders of the picture ({pct:.0}% of it), so its outline \
-is cut off and cannot be told; give a picture with some plain background on every side of the \
+is cut off and cannot be told; try a picture with some plain background on every side of the \
 subject"
     )]
     TouchesEveryBorder { file: String, pct: f64 },
@@ -674,7 +674,7 @@ mod tests {
         let m = msg(read(&plain));
         assert!(m.contains("all background") && m.contains("#0963c7"), "{m}");
         let m = msg(read(&rect(50, 50, [1, 49, 1, 49])));
-        assert!(m.contains("all subject") && m.contains("crop"), "{m}");
+        assert!(m.contains("all subject") && m.contains("cropping"), "{m}");
         let m = msg(read(&rect(50, 50, [0, 50, 0, 50])));
         assert!(m.contains("all background"), "one colour everywhere: {m}");
         // A cross through the middle touches every border but leaves the corners.
