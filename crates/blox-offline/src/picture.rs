@@ -710,4 +710,35 @@ mod tests {
         let m = msg(picture_from_bytes(Vec::new(), "empty.png", "x"));
         assert!(m.contains("not a picture"), "{m}");
     }
+
+    /// Damaged files never panic: random bytes, and valid PNGs and JPEGs cut short
+    /// or with bytes flipped, each give a picture or an error.
+    #[test]
+    fn damaged_files_give_errors_not_panics() {
+        use rand::Rng;
+        let mut rng = blox_core::rng::seeded(19);
+        let img = rect(48, 40, [8, 30, 6, 36]);
+        let png = encode(&img);
+        let mut jpg = Cursor::new(Vec::new());
+        image::DynamicImage::ImageRgba8(img)
+            .to_rgb8()
+            .write_to(&mut jpg, ImageFormat::Jpeg)
+            .unwrap();
+        for good in [png, jpg.into_inner()] {
+            for _ in 0..150 {
+                let mut b = good.clone();
+                match rng.random_range(0..3) {
+                    0 => b.truncate(rng.random_range(0..b.len())),
+                    1 => {
+                        for _ in 0..rng.random_range(1..8) {
+                            let i = rng.random_range(0..b.len());
+                            b[i] = rng.random();
+                        }
+                    }
+                    _ => b = (0..rng.random_range(0..64)).map(|_| rng.random()).collect(),
+                }
+                let _ = picture_from_bytes(b, "fuzz.png", "x");
+            }
+        }
+    }
 }
