@@ -90,6 +90,10 @@ pub struct Reference {
     /// The picture beside its silhouette (PNG): `input-understood.png`.
     #[serde(skip)]
     pub understood_png: Vec<u8>,
+    /// The silhouette itself, `mask_px[0]` x `mask_px[1]`, rows from the top: what a
+    /// design's front view is compared with ([`Reference::front_view_iou`]).
+    #[serde(skip)]
+    pub mask: Vec<bool>,
 }
 
 /// The run folder's picture of what was understood.
@@ -108,9 +112,74 @@ impl std::fmt::Debug for Reference {
 }
 
 impl Reference {
-    /// What design.json records: the file, its hash, the mask's size.
-    pub fn metadata(&self) -> serde_json::Value {
-        serde_json::json!({"file": self.file, "sha256": self.sha256, "mask_px": self.mask_px})
+    /// What design.json records: the file, its hash, the mask's size and, for a
+    /// dropped design, its front view's IoU with the mask.
+    pub fn metadata(&self, design: &blox_core::Design) -> serde_json::Value {
+        let mut v =
+            serde_json::json!({"file": self.file, "sha256": self.sha256, "mask_px": self.mask_px});
+        if let Some(iou) = self.front_view_iou(design) {
+            v["front_view_iou"] = serde_json::json!((iou * 1000.0).round() / 1000.0);
+        }
+        v
+    }
+
+    /// How well a dropped design's front view (viewer at -y) covers the silhouette:
+    /// intersection over union, with the design scaled so that its height is the
+    /// silhouette's and centred on it (a model's design has no scale of its own
+    /// against the picture). `None` without a mask or a dropped design (no `z`).
+    pub fn front_view_iou(&self, design: &blox_core::Design) -> Option<f64> {
+        let [w, h] = self.mask_px;
+        if w == 0 || h == 0 || self.mask.len() != w * h {
+            return None;
+        }
+        // Each block's front-view rectangle [x0, x1, z0, z1] (mm).
+        let rects: Vec<[f64; 4]> = design
+            .blocks
+            .iter()
+            .map(|b| {
+                let z = b.position.z?;
+                let (hx, hy) = b.dimensions.half_footprint();
+                let (s, c) = b.yaw_rad().sin_cos();
+                let half = match b.dimensions {
+                    blox_core::Dimensions::Cylinder { .. } => hx,
+                    _ => c.abs() * hx + s.abs() * hy,
+                };
+                let hz = b.dimensions.height() / 2.0;
+                Some([b.position.x - half, b.position.x + half, z - hz, z + hz])
+            })
+            .collect::<Option<_>>()?;
+        let lo = |i: usize| rects.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
+        let hi = |i: usize| rects.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
+        let (x0, x1, z0, z1) = (lo(0), hi(1), lo(2), hi(3));
+        let filled = |u: usize, v: usize| self.mask[v * w + u];
+        let cols = (0..w).filter(|&u| (0..h).any(|v| filled(u, v)));
+        let rows = (0..h).filter(|&v| (0..w).any(|u| filled(u, v)));
+        let (u0, u1) = (cols.clone().min()?, cols.max()?);
+        let (v0, v1) = (rows.clone().min()?, rows.max()?);
+        let mm_per_px = (z1 - z0) / (v1 + 1 - v0) as f64;
+        if !(mm_per_px.is_finite() && mm_per_px > 0.0) {
+            return None;
+        }
+        // Pixel (u, v) is at x = xc + (u + 0.5 - uc) * s, z = z0 + (v1 + 1 - v - 0.5) * s.
+        let (xc, uc) = ((x0 + x1) / 2.0, (u0 + u1 + 1) as f64 / 2.0);
+        let to_px = |x: f64| uc + (x - xc) / mm_per_px;
+        // Visit every pixel the silhouette or the design covers.
+        let ua = (to_px(x0).floor() as i64).min(u0 as i64);
+        let ub = (to_px(x1).ceil() as i64).max(u1 as i64 + 1);
+        let (mut inter, mut union) = (0u64, 0u64);
+        for v in v0..=v1 {
+            let z = z0 + ((v1 + 1 - v) as f64 - 0.5) * mm_per_px;
+            for u in ua..ub {
+                let x = xc + (u as f64 + 0.5 - uc) * mm_per_px;
+                let d = rects
+                    .iter()
+                    .any(|r| r[0] <= x && x < r[1] && r[2] <= z && z < r[3]);
+                let m = (0..w as i64).contains(&u) && filled(u as usize, v);
+                inter += (d && m) as u64;
+                union += (d || m) as u64;
+            }
+        }
+        (union > 0).then(|| inter as f64 / union as f64)
     }
 }
 
@@ -188,5 +257,62 @@ impl DesignConfig {
             ));
         }
         p
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use blox_core::Design;
+
+    fn reference(w: usize, h: usize, filled: impl Fn(usize, usize) -> bool) -> Reference {
+        Reference {
+            file: "t.png".into(),
+            sha256: String::new(),
+            copy: "input.png".into(),
+            mask_px: [w, h],
+            understood: String::new(),
+            bytes: Vec::new(),
+            png: Vec::new(),
+            understood_png: Vec::new(),
+            mask: (0..w * h).map(|i| filled(i % w, i / w)).collect(),
+        }
+    }
+
+    fn column(width: f64, yaw: f64) -> Design {
+        Design::from_json_str(
+            &format!(
+                r#"[{{"name": "c", "shape": "cuboid", "dimensions": {{"x": {width}, "y": 25, "z": 50}},
+                    "position": {{"x": 40, "y": 0, "z": 25}}, "yaw": {yaw}}}]"#
+            ),
+            "t",
+        )
+        .unwrap()
+    }
+
+    /// The design is scaled to the mask's height and centred on it, wherever the
+    /// mask lies in the picture and wherever the design stands.
+    #[test]
+    fn front_view_iou_scales_to_the_silhouette() {
+        // A 10 x 20 px upright rectangle with empty margins around it.
+        let r = reference(30, 40, |u, v| {
+            (10..20).contains(&u) && (12..32).contains(&v)
+        });
+        let same = r.front_view_iou(&column(25.0, 0.0)).unwrap();
+        assert!((same - 1.0).abs() < 0.01, "{same}");
+        // Half as wide: half the silhouette.
+        let thin = r.front_view_iou(&column(12.5, 0.0)).unwrap();
+        assert!((thin - 0.5).abs() < 0.06, "{thin}");
+        // Turned 90 degrees the 12.5 x 25 block shows its 25 mm side again.
+        let turned = r.front_view_iou(&column(12.5, 90.0)).unwrap();
+        assert!((turned - 1.0).abs() < 0.01, "{turned}");
+        // No z (not dropped), or no mask: nothing to say.
+        let mut flat = column(25.0, 0.0);
+        flat.blocks[0].position.z = None;
+        assert_eq!(r.front_view_iou(&flat), None);
+        assert_eq!(
+            reference(4, 4, |_, _| false).front_view_iou(&column(25.0, 0.0)),
+            None
+        );
     }
 }

@@ -607,7 +607,7 @@ async fn candidate(shared: Arc<Shared>, k: usize) -> Result<Finished, RunError> 
     if let Some(r) = &cfg.reference {
         design_out
             .metadata
-            .insert("reference_picture".into(), r.metadata());
+            .insert("reference_picture".into(), r.metadata(&checked.design));
     }
     design_out
         .metadata

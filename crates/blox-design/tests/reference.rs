@@ -67,6 +67,7 @@ async fn the_picture_goes_to_every_stage_and_the_rating() {
         bytes: png.clone(),
         png: png.clone(),
         understood_png: png.clone(),
+        mask: vec![true; 28 * 28],
     });
     let out = temp_dir("reference").join("run");
     let setup = vlm_setup(vlm, cfg, server.url(), None, None);
@@ -144,6 +145,11 @@ async fn the_picture_goes_to_every_stage_and_the_rating() {
         design["reference_picture"]["mask_px"],
         serde_json::json!([28, 28])
     );
+    // The design's front view against the mask (a square): a number between 0 and 1.
+    let iou = design["reference_picture"]["front_view_iou"]
+        .as_f64()
+        .unwrap();
+    assert!(iou > 0.0 && iou <= 1.0, "{iou}");
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("Reference picture `house.png`") && md.contains(&"ab".repeat(32)));
     let json: serde_json::Value =

@@ -584,6 +584,7 @@ impl Picture {
             bytes: self.bytes.clone(),
             png: self.model_png(model_px),
             understood_png: self.understood_png(UNDERSTOOD_HEIGHT_PX),
+            mask: self.silhouette.mask.clone(),
         }
     }
 
