@@ -5,13 +5,16 @@
 //! robustness verdict (blox-equilibrium: static margin and jittered copies).
 
 use blox_core::{Block, Design};
-use blox_equilibrium::{RobustOptions, Robustness, check_robust};
+use blox_equilibrium::{
+    RobustOptions, Robustness, StabilityOptions, check_robust, check_stability_with,
+};
 use blox_render::{
     Frame, Ground, HIGHLIGHT_RED, HIGHLIGHT_WHITE, OrthoOptions, Primitive, RenderError, Scene,
     Style, View, render_ortho, scene_from_blocks,
 };
 use blox_sim::{
-    BlockPose, PhysicsParams, StabilityReport, check_prefixes, drop_design, simulate_blocks,
+    BlockPose, Decider, PhysicsParams, StabilityReport, drop_design, simulate_blocks,
+    stability::judge,
 };
 use glam::DVec3;
 use serde::Serialize;
@@ -169,11 +172,25 @@ impl Checked {
 
 /// Drops `design` and checks every prefix (CPU work: call it off the async threads).
 ///
-/// The verdicts are `blox_sim::check_prefixes`'s, whose motions keep the final poses.
+/// The verdicts are the hybrid's (`blox_equilibrium::check_stability`), with the
+/// first unstable prefix always simulated, so that its motions keep the final
+/// poses the feedback and the "after simulation" views show.
 pub fn check_design(design: &Design, params: &PhysicsParams) -> Checked {
     let mut d = design.clone();
     drop_design(&mut d);
-    let report = check_prefixes(&d.blocks, params);
+    let opts = StabilityOptions {
+        simulate_first_unstable: true,
+        ..StabilityOptions::default()
+    };
+    let mut report = check_stability_with(&d.blocks, params, &opts).report;
+    // The whole design's "after" poses are drawn too (run.rs): simulate it if it
+    // fell and the static check decided it.
+    if let Some(last) = report.prefixes.last_mut()
+        && !last.stable
+        && last.method == Decider::Equilibrium
+    {
+        *last = judge(last.n, simulate_blocks(&d.blocks, params), params);
+    }
     let badness = report
         .prefixes
         .iter()

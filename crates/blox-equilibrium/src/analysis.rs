@@ -68,6 +68,11 @@ pub struct EquilibriumOptions {
     /// at the contact vertices, one linear solve) gives compressive forces that
     /// balance it: the same verdict, far faster. Off: every group is solved.
     pub elastic_shortcut: bool,
+    /// Also ask, of every prefix in equilibrium, whether it stays in equilibrium
+    /// with the ground tilted by atan(t) in each of the `directions` (every block
+    /// of a group pushed by t times its weight at once): `tilt_holds` per prefix.
+    /// The hybrid verdict's test of "clearly stable" (crate::hybrid); off: `None`.
+    pub tilt_check: Option<f64>,
 }
 
 impl Default for EquilibriumOptions {
@@ -82,6 +87,7 @@ impl Default for EquilibriumOptions {
             max_load_factor: 1.0,
             max_iter: 200,
             elastic_shortcut: true,
+            tilt_check: None,
         }
     }
 }
@@ -134,6 +140,11 @@ impl EquilibriumOptions {
                 "max_load_factor must be in (0, 100], got {}",
                 self.max_load_factor
             ));
+        }
+        if let Some(t) = self.tilt_check
+            && !(pos(t) && t <= 1.0)
+        {
+            p.push(format!("tilt_check must be in (0, 1], got {t}"));
         }
         if self.max_iter == 0 || self.max_iter > 10_000 {
             p.push(format!("max_iter must be 1..=10000, got {}", self.max_iter));
@@ -279,6 +290,10 @@ pub struct PrefixEquilibrium {
     /// Least margin of the prefix and the block that has it.
     pub min_margin: Option<f64>,
     pub weakest_block: Option<usize>,
+    /// With [`EquilibriumOptions::tilt_check`] and a prefix in equilibrium: does it
+    /// stay so with the ground tilted by atan(t) in every direction?
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt_holds: Option<bool>,
 }
 
 /// One contact of the whole design, short form.
@@ -373,6 +388,74 @@ impl Setup<'_> {
             })
             .collect();
         Model::new(bodies, &cs, self.opts.friction)
+    }
+
+    /// Does the group (in equilibrium under gravity) stay in equilibrium with the
+    /// ground tilted by atan(t) along each of the option's directions?
+    ///
+    /// A sufficient test, exact for contact forces parallel to the tilted gravity:
+    /// a uniform push of t W_b d on every block makes the load of each block lean
+    /// by t, and vertex forces leaning the same way balance it exactly when, in the
+    /// sheared frame x' = x + t z d, they balance the untilted problem (the
+    /// moments of parallel forces only see the offsets across them). So the tilted
+    /// problem is the gravity verdict's certificates (elastic springs, then the
+    /// frictionless program) on the geometry sheared by t: centres of mass move by
+    /// t z_com d, contact polygons by t z_contact d. Such forces lean by t from
+    /// the normal: friction holds them where t <= mu cos(pi / facets) (the
+    /// pyramid's inscribed cone).
+    fn tilt_holds(&self, group: &[usize], t: f64) -> bool {
+        let inside = |i: usize| group.binary_search(&i).is_ok();
+        let cs: Vec<&Contact> = self
+            .contacts
+            .iter()
+            .filter(|c| {
+                inside(c.upper)
+                    && match c.lower {
+                        Support::Ground => true,
+                        Support::Block(j) => inside(j),
+                    }
+            })
+            .collect();
+        let cone = match self.opts.friction {
+            FrictionModel::Pyramid { facets } => (std::f64::consts::PI / facets as f64).cos(),
+            FrictionModel::Cone => 1.0,
+        };
+        if cs.iter().any(|c| t > c.mu * cone) {
+            return false;
+        }
+        (0..self.opts.directions).all(|k| {
+            let d = Direction::of_index(k, self.opts.directions).xy;
+            let shift = |z: f64| [t * z * d[0], t * z * d[1]];
+            let bodies: Vec<Body> = group
+                .iter()
+                .map(|&i| {
+                    let mut b = self.bodies[i].clone();
+                    let [dx, dy] = shift(b.com[2]);
+                    b.com[0] += dx;
+                    b.com[1] += dy;
+                    b
+                })
+                .collect();
+            let sheared: Vec<Contact> = cs
+                .iter()
+                .map(|c| {
+                    let [dx, dy] = shift(c.z_mm);
+                    let mut c = (*c).clone();
+                    for v in &mut c.polygon {
+                        v[0] += dx;
+                        v[1] += dy;
+                    }
+                    c
+                })
+                .collect();
+            let refs: Vec<&Contact> = sheared.iter().collect();
+            let model = Model::new(bodies, &refs, self.opts.friction);
+            let tol = self.opts.tolerance;
+            model.elastic_certificate().is_some_and(|r| r <= tol)
+                || model
+                    .balance_fast(self.opts.max_iter)
+                    .is_some_and(|r| r <= tol)
+        })
     }
 
     /// A lone block standing on the ground on its whole footprint is balanced: its
@@ -775,6 +858,14 @@ pub fn check_equilibrium(
     }
     let verdicts: Vec<(GroupVerdict, usize)> = distinct.par_iter().map(|g| s.verdict(g)).collect();
     let mut programs: usize = verdicts.iter().map(|v| v.1).sum();
+    let tilts: Vec<Option<bool>> = distinct
+        .par_iter()
+        .zip(&verdicts)
+        .map(|(g, (v, _))| match (opts.tilt_check, v.residual) {
+            (Some(t), Some(r)) if r <= opts.tolerance => Some(s.tilt_holds(g, t)),
+            _ => None,
+        })
+        .collect();
     // Which groups need margins.
     let wanted: Vec<bool> = match opts.margins {
         MarginScope::None => vec![false; distinct.len()],
@@ -875,6 +966,13 @@ pub fn check_equilibrium(
             margins: prefix_margins,
             min_margin: weakest.map(|w| w.1),
             weakest_block: weakest.map(|w| w.0),
+            tilt_holds: if verdict == Verdict::Stable {
+                here.iter()
+                    .map(|&g| tilts[g])
+                    .try_fold(true, |all, h| h.map(|h| all && h))
+            } else {
+                None
+            },
         });
     }
     let first_unstable = prefixes.iter().position(|p| p.verdict == Verdict::Unstable);

@@ -16,6 +16,10 @@
 //!   residual, the solver status (a failed solve is never called "unstable"), and
 //!   per block a margin: the largest horizontal load factor it can take, its weak
 //!   direction and whether it would tip or slide. [`block_margin`] for one block.
+//! - [`hybrid`]: [`check_stability`]: the default stability verdict of every
+//!   caller: static equilibrium where it is clearly decided (a tilt test for
+//!   "clearly stable", the residual for "clearly unstable"), the paper's
+//!   simulation in the band between; each prefix says which decided.
 //! - [`feedback`]: [`margin_feedback`]: sentences for the VLM ("block \"neck\" is
 //!   close to tipping towards +x (margin 0.04)").
 //! - [`robust`]: [`check_robust`]: the robustness verdict per prefix: a static
@@ -53,6 +57,7 @@
 pub mod analysis;
 pub mod contact;
 pub mod feedback;
+pub mod hybrid;
 pub mod model;
 pub mod robust;
 pub mod weakspots;
@@ -64,6 +69,9 @@ pub use analysis::{
 };
 pub use contact::{Contact, Support, contacts};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};
+pub use hybrid::{
+    Band, HybridReport, Method, StabilityOptions, check_stability, check_stability_with,
+};
 pub use model::{FrictionModel, SolveStatus};
 pub use robust::{
     PrefixRobustness, RobustOptions, Robustness, RobustnessSummary, check_robust, jittered,

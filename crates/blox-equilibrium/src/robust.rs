@@ -9,9 +9,10 @@
 use crate::analysis::{
     Direction, EquilibriumError, EquilibriumOptions, LimitMode, MarginScope, check_equilibrium,
 };
+use crate::hybrid::check_stability;
 use blox_core::Block;
 use blox_core::rng::SplitMix64;
-use blox_sim::{PhysicsParams, check_prefixes, drop_blocks};
+use blox_sim::{PhysicsParams, drop_blocks};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -148,7 +149,7 @@ pub fn check_robust(
                 opts.jitter_deg,
                 opts.seed.wrapping_add(c as u64),
             );
-            check_prefixes(&j, physics)
+            check_stability(&j, physics)
                 .prefixes
                 .iter()
                 .map(|p| p.stable)

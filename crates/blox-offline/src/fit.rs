@@ -16,7 +16,7 @@
 //!    remove, reorder), every proposal dropped and checked for static stability at
 //!    every prefix ([`statics`](crate::statics)), so only standing designs are ever
 //!    scored;
-//! 3. the best design of all scales is simulated ([`blox_sim::check_prefixes`]); a
+//! 3. the best design of all scales is checked ([`blox_equilibrium::check_stability`]); a
 //!    block whose addition the physics rejects is removed and the rest re-checked.
 //!
 //! Scales run in parallel (rayon); each chain has its own seeded generator, so a fit
@@ -1025,7 +1025,7 @@ fn physics_repair(
             break;
         }
         let blocks = blocks_of(&pieces, p.kinds, set, None);
-        let bad = match blox_sim::check_prefixes(&blocks, params).first_unstable {
+        let bad = match blox_equilibrium::check_stability(&blocks, params).first_unstable {
             Some(bad) => bad,
             None => match check_robust(&blocks, params, ropts) {
                 Ok(r) if r.robust => {

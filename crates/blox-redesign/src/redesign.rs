@@ -27,9 +27,10 @@ use crate::params::ProbeMode;
 use crate::params::{ParamError, RedesignParams, validate_blocks};
 use crate::probe::{Contacts, Probe, ProbeStats, Prober, component, verdict};
 use blox_core::{Block, Design};
+use blox_equilibrium::check_stability;
 use blox_equilibrium::{Robustness, check_robust};
 use blox_sim::query::{COLLISION_TOLERANCE_MM, aabb_gap_mm, overlap_vertically, surface_distance};
-use blox_sim::{PhysicsParams, check_prefixes, drop_blocks, land};
+use blox_sim::{Decider, PhysicsParams, drop_blocks, land};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -162,16 +163,21 @@ pub struct StabilitySummary {
     pub first_unstable: Option<usize>,
     pub prefix_stable: Vec<bool>,
     pub max_disp_mm: Vec<f64>,
+    /// Which check decided each prefix (the hybrid verdict: static equilibrium
+    /// where clear, the simulation in the band; a statically decided prefix was
+    /// not simulated and shows 0 mm).
+    pub method: Vec<Decider>,
 }
 
 impl StabilitySummary {
     fn of(blocks: &[Block], physics: &PhysicsParams) -> StabilitySummary {
-        let r = check_prefixes(blocks, physics);
+        let r = check_stability(blocks, physics);
         StabilitySummary {
             stable: r.stable,
             first_unstable: r.first_unstable,
             prefix_stable: r.prefixes.iter().map(|p| p.stable).collect(),
             max_disp_mm: r.prefixes.iter().map(|p| p.max_disp_mm).collect(),
+            method: r.prefixes.iter().map(|p| p.method).collect(),
         }
     }
 }

@@ -72,7 +72,7 @@ pub fn low_first_order(design: &Design) -> Vec<usize> {
 }
 
 /// [`low_first_order`] if it differs from the design's order and every one of its
-/// prefixes stands (simulated with `physics`), else `None`.
+/// prefixes stands (the hybrid verdict with `physics`), else `None`.
 pub fn standing_low_first_order(
     design: &Design,
     physics: &blox_sim::PhysicsParams,
@@ -82,7 +82,7 @@ pub fn standing_low_first_order(
         return None;
     }
     let blocks: Vec<blox_core::Block> = order.iter().map(|&i| design.blocks[i].clone()).collect();
-    blox_sim::check_prefixes(&blocks, physics)
+    blox_equilibrium::check_stability(&blocks, physics)
         .stable
         .then_some(order)
 }

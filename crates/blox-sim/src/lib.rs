@@ -28,6 +28,7 @@ pub mod world;
 pub use drop::{Landing, LoadedDesign, drop_blocks, drop_design, land, load_design};
 pub use query::{in_collision, overlap_vertically, surface_distance};
 pub use stability::{
-    BlockMotion, PrefixReport, StabilityReport, check_prefixes, simulate_blocks, stands,
+    BlockMotion, Decider, PrefixReport, StabilityReport, check_prefixes, report_of,
+    simulate_blocks, stands, unsimulated,
 };
 pub use world::{BlockPose, BlockWorld, Material, PhysicsParams, SPAWN_LIFT};

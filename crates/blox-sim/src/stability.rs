@@ -30,11 +30,25 @@ pub struct BlockMotion {
     pub final_pose: BlockPose,
 }
 
+/// Which check decided a prefix's verdict.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decider {
+    /// The paper's simulation: 500 steps, the motions measured.
+    #[default]
+    Dynamic,
+    /// Static equilibrium, clearly in or out of balance (blox-equilibrium's hybrid
+    /// verdict): nothing simulated, so the motions are zero.
+    Equilibrium,
+}
+
 /// Verdict on one prefix (the first `n` blocks).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PrefixReport {
     pub n: usize,
     pub stable: bool,
+    /// What decided `stable`.
+    pub method: Decider,
     /// Largest displacement (mm) and rotation (rad) of any block of the prefix.
     pub max_disp_mm: f64,
     pub max_rot_rad: f64,
@@ -120,6 +134,7 @@ pub fn judge(n: usize, motions: Vec<BlockMotion>, params: &PhysicsParams) -> Pre
     let max_rot_rad = motions.iter().map(|m| m.rotation_rad).fold(0.0, f64::max);
     PrefixReport {
         n,
+        method: Decider::Dynamic,
         stable: max_disp_mm <= params.max_displacement_mm && max_rot_rad <= params.max_rotation_rad,
         max_disp_mm,
         max_rot_rad,
@@ -131,18 +146,50 @@ pub fn judge(n: usize, motions: Vec<BlockMotion>, params: &PhysicsParams) -> Pre
     }
 }
 
-/// Checks every prefix of a dropped design (blocks in drop order, `position.z` set).
-pub fn check_prefixes(blocks: &[Block], params: &PhysicsParams) -> StabilityReport {
-    let prefixes: Vec<PrefixReport> = (1..=blocks.len())
-        .into_par_iter()
-        .map(|n| judge(n, simulate_blocks(&blocks[..n], params), params))
+/// The report of a prefix whose verdict was decided without simulating it: every
+/// block where it was placed (no motion), `worst` the block that decided (e.g. the
+/// one that cannot be balanced).
+pub fn unsimulated(n: usize, blocks: &[Block], stable: bool, worst: usize) -> PrefixReport {
+    let motions: Vec<BlockMotion> = blocks[..n]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let p = BlockPose::of(b);
+            motion(i, b, &p, &p)
+        })
         .collect();
+    let worst = worst.min(n - 1);
+    PrefixReport {
+        n,
+        stable,
+        method: Decider::Equilibrium,
+        max_disp_mm: 0.0,
+        max_rot_rad: 0.0,
+        worst_block: blocks[worst].name.clone(),
+        worst_block_index: worst,
+        displacement_mm: [0.0; 3],
+        rotation_rad: 0.0,
+        motions,
+    }
+}
+
+/// A report from per-prefix verdicts (in order, prefix 1 first).
+pub fn report_of(prefixes: Vec<PrefixReport>) -> StabilityReport {
     let first_unstable = prefixes.iter().position(|p| !p.stable);
     StabilityReport {
         stable: first_unstable.is_none(),
         first_unstable,
         prefixes,
     }
+}
+
+/// Checks every prefix of a dropped design (blocks in drop order, `position.z` set).
+pub fn check_prefixes(blocks: &[Block], params: &PhysicsParams) -> StabilityReport {
+    let prefixes: Vec<PrefixReport> = (1..=blocks.len())
+        .into_par_iter()
+        .map(|n| judge(n, simulate_blocks(&blocks[..n], params), params))
+        .collect();
+    report_of(prefixes)
 }
 
 /// A block that has moved this many times the threshold is taken as fallen: it does

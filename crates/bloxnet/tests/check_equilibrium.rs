@@ -124,13 +124,29 @@ fn both_methods_and_the_weak_spot_map() {
 }
 
 #[test]
-fn the_default_method_is_the_dynamic_one_without_an_equilibrium_section() {
+fn the_default_method_is_the_hybrid_one_without_an_equilibrium_section() {
     let f = fixture("designs/shelf_10.json");
     let o = run(&["check", s(&f), "--json"]);
     assert_eq!(o.code, 0);
     let v: Value = serde_json::from_str(&o.stdout).unwrap();
     assert!(v.get("equilibrium").is_none());
-    assert!(v.get("method").is_none());
+    assert_eq!(v["method"], "hybrid");
+    // Every prefix says which check decided it; the shelf is clearly stable.
+    let prefixes = v["prefixes"].as_array().unwrap();
+    assert_eq!(prefixes.len(), 10);
+    assert!(
+        prefixes.iter().all(|p| p["method"] == "equilibrium"),
+        "{prefixes:?}"
+    );
+    // Asked for, the simulation decides every prefix.
+    let o = run(&["check", s(&f), "--json", "--method", "dynamic"]);
+    let v: Value = serde_json::from_str(&o.stdout).unwrap();
+    assert_eq!(v["method"], "dynamic");
+    let prefixes = v["prefixes"].as_array().unwrap();
+    assert!(
+        prefixes.iter().all(|p| p["method"] == "dynamic"),
+        "{prefixes:?}"
+    );
     let err = run(&["check", s(&f), "--method", "static"]).stderr;
     assert!(
         err.contains("equilibrium"),

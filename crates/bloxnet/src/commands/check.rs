@@ -1,18 +1,21 @@
 //! `bloxnet check`: drop a design and check every prefix for stability, with the
-//! paper's dynamic simulation (default), the static-equilibrium analysis of
-//! blox-equilibrium (margins, weak directions), or both; optionally the robustness
+//! hybrid verdict (default: static equilibrium where it is clear, the paper's
+//! simulation in the band between; blox_equilibrium::check_stability), the
+//! dynamic simulation of every prefix, the static-equilibrium analysis of
+//! blox-equilibrium (margins, weak directions), or dynamic and equilibrium both; optionally the robustness
 //! verdict (a margin of at least 0.2 and jittered copies standing) and a weak-spot map.
 
 use crate::error::CliError;
 use crate::load;
 use blox_equilibrium::{
     EquilibriumOptions, EquilibriumReport, LimitMode, MarginScope, RobustOptions, Robustness,
-    Verdict, check_equilibrium, check_robust, margin_feedback, weak_spot_colors,
+    StabilityOptions, Verdict, check_equilibrium, check_robust, check_stability_with,
+    margin_feedback, weak_spot_colors,
 };
 use blox_render::{
     ColorBar, Frame, RenderError, Style, render_iso_with_color_bar, scene_from_blocks,
 };
-use blox_sim::{PhysicsParams, StabilityReport, check_prefixes};
+use blox_sim::{Decider, PhysicsParams, StabilityReport};
 use serde_json::json;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -20,6 +23,10 @@ use std::time::Instant;
 /// Which stability verdict `check` computes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
+    /// Static equilibrium where it clearly decides (in balance under a tilt of
+    /// atan 0.1, or clearly out of balance), the paper's simulation for the
+    /// prefixes in between; each prefix says which decided.
+    Hybrid,
     /// The paper's verdict: 500 simulated steps per prefix (rapier3d).
     Dynamic,
     /// Static equilibrium of rigid blocks (contact forces, friction; Clarabel): per
@@ -65,11 +72,13 @@ pub struct CheckArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Stability verdict: `dynamic` (the paper's), `equilibrium` (static equilibrium
-    /// with per-block margins; exit code 3 when the solver fails and nothing is
-    /// unstable), or `both` (exit code from the dynamic verdict). The JSON gets an
-    /// "equilibrium" section when it is computed.
-    #[arg(long, value_enum, default_value = "dynamic")]
+    /// Stability verdict: `hybrid` (default: static equilibrium where it is clear,
+    /// the simulation in the band; "method" per prefix), `dynamic` (the paper's,
+    /// every prefix simulated), `equilibrium` (static equilibrium with per-block
+    /// margins; exit code 3 when the solver fails and nothing is unstable), or
+    /// `both` (dynamic and equilibrium; exit code from the dynamic verdict). The
+    /// JSON gets an "equilibrium" section when the margins are computed.
+    #[arg(long, value_enum, default_value = "hybrid")]
     pub method: Method,
     /// Also write the weak-spot map: an iso render with each block coloured by its
     /// equilibrium margin (red 0, orange 0.1, yellow 0.2, green 0.3 and more; purple:
@@ -137,9 +146,19 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     let params = PhysicsParams::for_blockset(&set);
     let dynamic = args.method != Method::Equilibrium;
     let t = Instant::now();
-    let report = dynamic.then(|| check_prefixes(&loaded.design.blocks, &params));
+    let verdict = StabilityOptions {
+        method: if args.method == Method::Hybrid {
+            blox_equilibrium::Method::Hybrid
+        } else {
+            blox_equilibrium::Method::Dynamic
+        },
+        ..StabilityOptions::default()
+    };
+    let report =
+        dynamic.then(|| check_stability_with(&loaded.design.blocks, &params, &verdict).report);
     let seconds = t.elapsed().as_secs_f64();
-    let eq = if args.method != Method::Dynamic || args.weak_spots.is_some() {
+    let margins_asked = matches!(args.method, Method::Equilibrium | Method::Both);
+    let eq = if margins_asked || args.weak_spots.is_some() {
         let t = Instant::now();
         let opts = EquilibriumOptions::with_margins(MarginScope::AllPrefixes);
         let r = check_equilibrium(&loaded.design.blocks, &params, &opts)
@@ -174,8 +193,8 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
             &params,
             seconds,
         );
+        v["method"] = json!(args.method_name());
         if let Some((r, secs)) = &eq {
-            v["method"] = json!(args.method_name());
             v["equilibrium"] = equilibrium_json(&loaded, r, *secs);
             if let Some(p) = &args.weak_spots {
                 v["weak_spots"] = json!(p);
@@ -194,7 +213,7 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
             print_table(args, &loaded, report, seconds);
         }
         if let Some((r, secs)) = &eq
-            && args.method != Method::Dynamic
+            && margins_asked
         {
             print_equilibrium(args, &loaded, r, *secs, report.as_ref());
         }
@@ -306,6 +325,7 @@ fn print_robustness(args: &CheckArgs, loaded: &load::Loaded, r: &Robustness, sec
 impl CheckArgs {
     fn method_name(&self) -> &'static str {
         match self.method {
+            Method::Hybrid => "hybrid",
             Method::Dynamic => "dynamic",
             Method::Equilibrium => "equilibrium",
             Method::Both => "both",
@@ -379,15 +399,21 @@ fn print_table(args: &CheckArgs, loaded: &load::Loaded, report: &StabilityReport
         None => "stable at every step".to_owned(),
         Some(i) => format!("UNSTABLE from block {i} ({:?})", d.blocks[i].name),
     };
+    let simulated = report
+        .prefixes
+        .iter()
+        .filter(|p| p.method == Decider::Dynamic)
+        .count();
     println!(
-        "{}: {} blocks, {verdict}  ({:.0} ms)",
+        "{}: {} blocks, {verdict}  ({:.1} ms, {simulated} of {} prefixes simulated)",
         args.design.display(),
         d.blocks.len(),
-        seconds * 1e3
+        seconds * 1e3,
+        report.prefixes.len()
     );
     println!(
-        "{:>3}  {:<16} {:<26} {:>8} {:>8} {:>8} {:>7} {:>9} {:>8}  verdict",
-        "n", "block", "type", "x mm", "y mm", "z mm", "yaw", "moved mm", "rot rad"
+        "{:>3}  {:<16} {:<26} {:>8} {:>8} {:>8} {:>7} {:>9} {:>8} {:<7}  verdict",
+        "n", "block", "type", "x mm", "y mm", "z mm", "yaw", "moved mm", "rot rad", "by"
     );
     for ((b, a), p) in d
         .blocks
@@ -395,8 +421,14 @@ fn print_table(args: &CheckArgs, loaded: &load::Loaded, report: &StabilityReport
         .zip(&loaded.assignments)
         .zip(&report.prefixes)
     {
+        let by = match p.method {
+            Decider::Dynamic => "sim",
+            Decider::Equilibrium => "statics",
+        };
         let v = if p.stable {
             "stable".to_owned()
+        } else if p.method == Decider::Equilibrium {
+            format!("UNSTABLE: {:?} cannot be balanced", p.worst_block)
         } else {
             let [x, y, z] = p.displacement_mm;
             format!(
@@ -405,7 +437,7 @@ fn print_table(args: &CheckArgs, loaded: &load::Loaded, report: &StabilityReport
             )
         };
         println!(
-            "{:>3}  {:<16} {:<26} {:>8.1} {:>8.1} {:>8.1} {:>7.1} {:>9.2} {:>8.3}  {v}",
+            "{:>3}  {:<16} {:<26} {:>8.1} {:>8.1} {:>8.1} {:>7.1} {:>9.2} {:>8.3} {by:<7}  {v}",
             p.n,
             truncate(&b.name, 16),
             truncate(&a.type_name, 26),
