@@ -838,13 +838,43 @@ pub fn check_equilibrium(
     physics: &PhysicsParams,
     opts: &EquilibriumOptions,
 ) -> Result<EquilibriumReport, EquilibriumError> {
+    let sizes: Vec<usize> = (1..=blocks.len()).collect();
+    analyse(blocks, physics, opts, &sizes)
+}
+
+/// [`check_equilibrium`] of the whole set of blocks only (one prefix, all of them):
+/// e.g. one sampled configuration of Phase II. `prefixes` has that one entry,
+/// `first_unstable` is the last block when it is unstable, and no construction
+/// margins are computed.
+pub fn check_whole(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+) -> Result<EquilibriumReport, EquilibriumError> {
+    let opts = EquilibriumOptions {
+        margins: match opts.margins {
+            MarginScope::AllPrefixes => MarginScope::Final,
+            m => m,
+        },
+        ..opts.clone()
+    };
+    analyse(blocks, physics, &opts, &[blocks.len()])
+}
+
+/// The analysis of the prefixes of the given sizes (increasing).
+fn analyse(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+    sizes: &[usize],
+) -> Result<EquilibriumReport, EquilibriumError> {
     let s = setup(blocks, physics, opts)?;
     let n = blocks.len();
-    // Distinct groups over all prefixes, and which groups make up each prefix.
+    // Distinct groups over the prefixes, and which groups make up each prefix.
     let mut ids: HashMap<Vec<usize>, usize> = HashMap::new();
     let mut distinct: Vec<Vec<usize>> = Vec::new();
-    let mut prefix_groups: Vec<Vec<usize>> = Vec::with_capacity(n);
-    for k in 1..=n {
+    let mut prefix_groups: Vec<Vec<usize>> = Vec::with_capacity(sizes.len());
+    for &k in sizes {
         let gs = groups(k, &s.contacts);
         let mut here = Vec::with_capacity(gs.len());
         for g in gs {
@@ -906,7 +936,7 @@ pub fn check_equilibrium(
         .collect();
 
     let mut prefixes = Vec::with_capacity(n);
-    for (k, here) in prefix_groups.iter().enumerate() {
+    for (&size, here) in sizes.iter().zip(&prefix_groups) {
         let mut status = SolveStatus::Solved;
         let (mut residual, mut failed, mut unstable) = (0.0f64, false, false);
         let mut unbalanced = Vec::new();
@@ -952,7 +982,7 @@ pub fn check_equilibrium(
                 })
         });
         prefixes.push(PrefixEquilibrium {
-            n: k + 1,
+            n: size,
             verdict,
             feasible: match verdict {
                 Verdict::Stable => Some(true),
@@ -975,7 +1005,10 @@ pub fn check_equilibrium(
             },
         });
     }
-    let first_unstable = prefixes.iter().position(|p| p.verdict == Verdict::Unstable);
+    let first_unstable = prefixes
+        .iter()
+        .find(|p| p.verdict == Verdict::Unstable)
+        .map(|p| p.n - 1);
     let solver_failures = prefixes
         .iter()
         .filter(|p| p.verdict == Verdict::SolverFailed)
@@ -995,7 +1028,7 @@ pub fn check_equilibrium(
                 .and_then(|ms| ms.iter().find(|m| m.index == i).cloned());
             let (mut cons, mut at): (Option<BlockMargin>, Option<usize>) = (None, None);
             if opts.margins == MarginScope::AllPrefixes {
-                for p in &prefixes[i..] {
+                for p in prefixes.iter().filter(|p| p.n > i) {
                     let Some(m) = p
                         .margins
                         .as_ref()

@@ -19,7 +19,10 @@
 //! verdict"; `tests/hybrid.rs` recomputes them). Each prefix's `method` says which
 //! check decided it.
 
-use crate::analysis::{EquilibriumOptions, EquilibriumReport, Verdict, check_equilibrium};
+use crate::analysis::{
+    EquilibriumOptions, EquilibriumReport, PrefixEquilibrium, Verdict, check_equilibrium,
+    check_whole,
+};
 use blox_core::Block;
 use blox_sim::{
     Decider, PhysicsParams, PrefixReport, StabilityReport, check_prefixes, report_of,
@@ -114,14 +117,9 @@ pub fn check_stability(blocks: &[Block], physics: &PhysicsParams) -> StabilityRe
     check_stability_with(blocks, physics, &StabilityOptions::default()).report
 }
 
-/// The static verdict of prefix `n` if it is clear: `Some(stable, deciding block)`.
-fn clear_verdict(
-    eq: &EquilibriumReport,
-    n: usize,
-    band: &Band,
-    blocks: &[Block],
-) -> Option<(bool, usize)> {
-    let p = &eq.prefixes[n - 1];
+/// The static verdict of a prefix if it is clear: `Some(stable, deciding block)`.
+fn clear_verdict(p: &PrefixEquilibrium, band: &Band) -> Option<(bool, usize)> {
+    let n = p.n;
     match p.verdict {
         Verdict::Stable if p.tilt_holds == Some(true) => Some((true, n - 1)),
         Verdict::Unstable if p.residual.is_some_and(|r| r >= band.residual) => {
@@ -131,7 +129,7 @@ fn clear_verdict(
                 .iter()
                 .max_by(|a, b| a.residual.total_cmp(&b.residual))
                 .map_or(n - 1, |u| u.index);
-            Some((false, worst.min(blocks.len() - 1)))
+            Some((false, worst.min(n - 1)))
         }
         _ => None,
     }
@@ -161,7 +159,7 @@ pub fn check_stability_with(
     let simulate = |n: usize| judge(n, simulate_blocks(&blocks[..n], physics), physics);
     let mut prefixes: Vec<PrefixReport> = (1..=blocks.len())
         .into_par_iter()
-        .map(|n| match clear_verdict(&eq, n, &opts.band, blocks) {
+        .map(|n| match clear_verdict(&eq.prefixes[n - 1], &opts.band) {
             Some((stable, worst)) => unsimulated(n, blocks, stable, worst),
             None => simulate(n),
         })
@@ -179,4 +177,20 @@ pub fn check_stability_with(
         report: report_of(prefixes),
         equilibrium: Some(eq),
     }
+}
+
+/// The hybrid's static verdict on one configuration (all of `blocks`, dropped, e.g.
+/// a sampled position of Phase II): `Some(stable)` when it is clear, `None` in the
+/// band (or when the analysis cannot run): then the caller simulates.
+pub fn clear_static_verdict(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    band: &Band,
+) -> Option<bool> {
+    let opts = EquilibriumOptions {
+        tilt_check: Some(band.tilt),
+        ..EquilibriumOptions::default()
+    };
+    let eq = check_whole(blocks, physics, &opts).ok()?;
+    clear_verdict(eq.prefixes.first()?, band).map(|(stable, _)| stable)
 }

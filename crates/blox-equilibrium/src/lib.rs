@@ -65,12 +65,13 @@ pub mod weakspots;
 pub use analysis::{
     BlockMargin, BlockSummary, ContactSummary, Direction, EquilibriumError, EquilibriumOptions,
     EquilibriumReport, LimitMode, MarginScope, PrefixEquilibrium, Unbalanced, Verdict,
-    block_margin, check_equilibrium,
+    block_margin, check_equilibrium, check_whole,
 };
 pub use contact::{Contact, Support, contacts};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};
 pub use hybrid::{
     Band, HybridReport, Method, StabilityOptions, check_stability, check_stability_with,
+    clear_static_verdict,
 };
 pub use model::{FrictionModel, SolveStatus};
 pub use robust::{

@@ -27,6 +27,11 @@ pub enum ProbeMode {
     /// ([`blox_sim::check_prefixes`]) and, should a prefix that stood no longer stand,
     /// the redesign is redone with `Stands` (`RedesignReport::exact_rerun`).
     Settle,
+    /// The hybrid verdict (blox_equilibrium::clear_static_verdict): static
+    /// equilibrium where it is clear (balanced under a tilt of atan 0.1, or clearly
+    /// unbalanced), `Settle` in the band between. The final check is the hybrid's
+    /// too; a regression there redoes the redesign with `Stands`, as for `Settle`.
+    Hybrid,
 }
 
 /// Parameters of the perturbation redesign. Every field has a default (the paper's

@@ -10,6 +10,7 @@
 
 use crate::params::ProbeMode;
 use blox_core::Block;
+use blox_equilibrium::Band;
 use blox_sim::query::{aabb_gap_mm, surface_distance};
 use blox_sim::{BlockPose, BlockWorld, PhysicsParams, stands};
 use rayon::prelude::*;
@@ -195,6 +196,12 @@ pub fn verdict(blocks: &[Block], physics: &PhysicsParams, mode: ProbeMode) -> (b
     match mode {
         ProbeMode::Stands => (stands(blocks, physics), physics.steps),
         ProbeMode::Settle => settle_verdict(blocks, physics),
+        ProbeMode::Hybrid => {
+            match blox_equilibrium::clear_static_verdict(blocks, physics, &Band::CALIBRATED) {
+                Some(stable) => (stable, 0),
+                None => settle_verdict(blocks, physics),
+            }
+        }
     }
 }
 

@@ -157,6 +157,9 @@ pub struct BlockWorld {
     world: PhysicsWorld,
     params: PhysicsParams,
     blocks: Vec<RigidBodyHandle>,
+    /// The torsional-friction impulses of a step, kept so the step loop does not
+    /// allocate.
+    kicks: Vec<(RigidBodyHandle, Vector)>,
 }
 
 const MM: f64 = 1e-3;
@@ -193,6 +196,7 @@ impl BlockWorld {
             world,
             params: params.clone(),
             blocks: Vec::new(),
+            kicks: Vec::new(),
         }
     }
 
@@ -291,7 +295,8 @@ impl BlockWorld {
     /// about its normal is braked by an angular impulse of at most mu_spin * J_n
     /// (J_n the contact's normal impulse of this step), like Bullet's spinning friction.
     fn apply_spinning_friction(&mut self) {
-        let mut kicks: Vec<(RigidBodyHandle, Vector)> = Vec::new();
+        let mut kicks = std::mem::take(&mut self.kicks);
+        kicks.clear();
         let bodies = &self.world.bodies;
         for pair in self.world.narrow_phase.contact_pairs() {
             let PairContacts::Rigid(rigid) = &pair.contacts else {
@@ -336,8 +341,9 @@ impl BlockWorld {
                 }
             }
         }
-        for (h, imp) in kicks {
+        for &(h, imp) in &kicks {
             self.world.bodies[h].apply_torque_impulse(imp, false);
         }
+        self.kicks = kicks;
     }
 }
