@@ -403,7 +403,7 @@ impl Setup<'_> {
     /// t z_com d, contact polygons by t z_contact d. Such forces lean by t from
     /// the normal: friction holds them where t <= mu cos(pi / facets) (the
     /// pyramid's inscribed cone).
-    fn tilt_holds(&self, group: &[usize], t: f64) -> bool {
+    fn tilt_holds(&self, group: &[usize], t: f64, programs: bool) -> bool {
         let inside = |i: usize| group.binary_search(&i).is_ok();
         let cs: Vec<&Contact> = self
             .contacts
@@ -423,39 +423,102 @@ impl Setup<'_> {
         if cs.iter().any(|c| t > c.mu * cone) {
             return false;
         }
+        let tree = support_tree(group, &cs);
         (0..self.opts.directions).all(|k| {
             let d = Direction::of_index(k, self.opts.directions).xy;
             let shift = |z: f64| [t * z * d[0], t * z * d[1]];
-            let bodies: Vec<Body> = group
-                .iter()
-                .map(|&i| {
-                    let mut b = self.bodies[i].clone();
-                    let [dx, dy] = shift(b.com[2]);
-                    b.com[0] += dx;
-                    b.com[1] += dy;
-                    b
-                })
-                .collect();
-            let sheared: Vec<Contact> = cs
-                .iter()
-                .map(|c| {
-                    let [dx, dy] = shift(c.z_mm);
-                    let mut c = (*c).clone();
-                    for v in &mut c.polygon {
-                        v[0] += dx;
-                        v[1] += dy;
-                    }
-                    c
-                })
-                .collect();
-            let refs: Vec<&Contact> = sheared.iter().collect();
-            let model = Model::new(bodies, &refs, self.opts.friction);
-            let tol = self.opts.tolerance;
-            model.elastic_certificate().is_some_and(|r| r <= tol)
-                || model
+            if let Some(tree) = &tree {
+                return self.tree_holds(group, tree, shift);
+            }
+            self.sheared_program_holds(group, &cs, t, d, programs)
+        })
+    }
+
+    /// The sheared test of [`Setup::tilt_holds`] by the certificates: the elastic
+    /// springs, then the frictionless program.
+    /// `programs`: the frictionless program when the springs cannot accept (else
+    /// only the springs: a cheaper, more conservative test).
+    fn sheared_program_holds(
+        &self,
+        group: &[usize],
+        cs: &[&Contact],
+        t: f64,
+        d: [f64; 2],
+        programs: bool,
+    ) -> bool {
+        let shift = |z: f64| [t * z * d[0], t * z * d[1]];
+        let bodies: Vec<Body> = group
+            .iter()
+            .map(|&i| {
+                let mut b = self.bodies[i].clone();
+                let [dx, dy] = shift(b.com[2]);
+                b.com[0] += dx;
+                b.com[1] += dy;
+                b
+            })
+            .collect();
+        let sheared: Vec<Contact> = cs
+            .iter()
+            .map(|c| {
+                let [dx, dy] = shift(c.z_mm);
+                let mut c = (*c).clone();
+                for v in &mut c.polygon {
+                    v[0] += dx;
+                    v[1] += dy;
+                }
+                c
+            })
+            .collect();
+        let refs: Vec<&Contact> = sheared.iter().collect();
+        let model = Model::new(bodies, &refs, self.opts.friction);
+        let tol = self.opts.tolerance;
+        model.elastic_certificate().is_some_and(|r| r <= tol)
+            || programs
+                && model
                     .balance_fast(self.opts.max_iter)
                     .is_some_and(|r| r <= tol)
-        })
+    }
+
+    /// The sheared test of [`Setup::tilt_holds`] for a statically determinate group
+    /// (every block on exactly one contact): each contact carries what rests on it,
+    /// so it holds exactly when the centre of mass of that load (sheared) lies
+    /// inside its polygon (sheared alike). No program, and the same answer.
+    fn tree_holds(
+        &self,
+        group: &[usize],
+        tree: &[&Contact],
+        shift: impl Fn(f64) -> [f64; 2],
+    ) -> bool {
+        // Later blocks rest on earlier ones: add each load to its support, top down.
+        let mut load: Vec<(f64, [f64; 2])> = group
+            .iter()
+            .map(|&i| {
+                let b = &self.bodies[i];
+                let [dx, dy] = shift(b.com[2]);
+                (
+                    b.weight,
+                    [b.weight * (b.com[0] + dx), b.weight * (b.com[1] + dy)],
+                )
+            })
+            .collect();
+        for (k, c) in tree.iter().enumerate().rev() {
+            let (w, m) = load[k];
+            if !(w > 0.0) {
+                return false;
+            }
+            let [dx, dy] = shift(c.z_mm);
+            let p = [m[0] / w - dx, m[1] / w - dy];
+            if !inside_convex(&c.polygon, p) {
+                return false;
+            }
+            if let Support::Block(j) = c.lower {
+                let l = group.binary_search(&j).expect("supports are in the group");
+                load[l].0 += w;
+                load[l].1[0] += m[0];
+                load[l].1[1] += m[1];
+            }
+        }
+        true
     }
 
     /// A lone block standing on the ground on its whole footprint is balanced: its
@@ -775,6 +838,33 @@ fn validate_physics(physics: &PhysicsParams, blocks: &[Block]) -> Result<(), Equ
 }
 
 /// Groups of `0..n` connected through block-on-block contacts, each sorted.
+/// Each block's one supporting contact, in the group's order, when every block of
+/// the group rests on exactly one (ground or block): a statically determinate stack.
+fn support_tree<'c>(group: &[usize], cs: &[&'c Contact]) -> Option<Vec<&'c Contact>> {
+    group
+        .iter()
+        .map(|&i| {
+            let mut under = cs.iter().filter(|c| c.upper == i);
+            match (under.next(), under.next()) {
+                (Some(c), None) => Some(*c),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+/// Whether `p` lies inside the convex counter-clockwise polygon (a degenerate one,
+/// a segment or a point, holds nothing for sure: false).
+fn inside_convex(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    if poly.len() < 3 || crate::contact::polygon_area(poly) < 1e-6 {
+        return false;
+    }
+    (0..poly.len()).all(|i| {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0
+    })
+}
+
 fn groups(n: usize, contacts: &[Contact]) -> Vec<Vec<usize>> {
     let mut parent: Vec<usize> = (0..n).collect();
     fn find(p: &mut [usize], mut i: usize) -> usize {
@@ -892,7 +982,7 @@ fn analyse(
         .par_iter()
         .zip(&verdicts)
         .map(|(g, (v, _))| match (opts.tilt_check, v.residual) {
-            (Some(t), Some(r)) if r <= opts.tolerance => Some(s.tilt_holds(g, t)),
+            (Some(t), Some(r)) if r <= opts.tolerance => Some(s.tilt_holds(g, t, true)),
             _ => None,
         })
         .collect();
@@ -1080,6 +1170,32 @@ fn analyse(
     })
 }
 
+/// Whether all of `blocks` (dropped) are certainly in equilibrium and stay so
+/// with the ground tilted by atan(`tilt`) in every direction, without an optimiser:
+/// every group a lone block on the ground, a determinate stack (exact), or
+/// accepted by the elastic springs, under gravity and under each tilt. `false`
+/// means "not shown" (ask [`check_whole`] or a simulation), never "unstable". The
+/// cheap first test of Phase II's hybrid probes.
+pub fn certainly_stable(blocks: &[Block], physics: &PhysicsParams, tilt: f64) -> bool {
+    let opts = EquilibriumOptions::default();
+    let Ok(s) = setup(blocks, physics, &opts) else {
+        return false;
+    };
+    groups(blocks.len(), &s.contacts).iter().all(|g| {
+        let balanced = s.trivially_balanced(g) || {
+            let cs: Vec<&Contact> = s.contacts.iter().filter(|c| g.contains(&c.upper)).collect();
+            match support_tree(g, &cs) {
+                Some(tree) => s.tree_holds(g, &tree, |_| [0.0, 0.0]),
+                None => s
+                    .model(g)
+                    .elastic_certificate()
+                    .is_some_and(|r| r <= opts.tolerance),
+            }
+        };
+        balanced && s.tilt_holds(g, tilt, false)
+    })
+}
+
 /// The margin of block `index` where it stands in `blocks` (all of them present,
 /// dropped): e.g. a sampled position of Phase II, with `blocks` = its prefix.
 /// Only the blocks connected to it are part of the program.
@@ -1122,4 +1238,52 @@ fn margin_of_one(s: &Setup<'_>, group: &[usize], index: usize) -> BlockMargin {
     // group of a sampled block is small.
     let (ms, _) = s.margins_for(group, &[index]);
     ms.into_iter().next().expect("one margin")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use blox_core::Design;
+
+    /// The determinate-stack shortcut of the tilt test answers as the sheared
+    /// programs do, on every group of every fixture prefix, at tilts across the band.
+    #[test]
+    fn tree_tilt_test_equals_the_sheared_program() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures");
+        let physics = PhysicsParams::default();
+        let opts = EquilibriumOptions::default();
+        let mut compared = 0;
+        for set in ["stability", "handmade"] {
+            for e in std::fs::read_dir(root.join(set)).unwrap() {
+                let path = e.unwrap().path();
+                if path.file_name().unwrap() == "labels.json" {
+                    continue;
+                }
+                let mut d = Design::from_file(&path).unwrap();
+                blox_sim::drop_design(&mut d);
+                let s = setup(&d.blocks, &physics, &opts).unwrap();
+                for g in groups(d.blocks.len(), &s.contacts) {
+                    let cs: Vec<&Contact> =
+                        s.contacts.iter().filter(|c| g.contains(&c.upper)).collect();
+                    let Some(tree) = support_tree(&g, &cs) else {
+                        continue;
+                    };
+                    for t in [0.0, 0.02, 0.1, 0.2] {
+                        for k in 0..8 {
+                            let dir = Direction::of_index(k, 8).xy;
+                            let shift = |z: f64| [t * z * dir[0], t * z * dir[1]];
+                            assert_eq!(
+                                s.tree_holds(&g, &tree, shift),
+                                s.sheared_program_holds(&g, &cs, t, dir, true),
+                                "{} group {g:?} tilt {t} direction {k}",
+                                path.display()
+                            );
+                            compared += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared}");
+    }
 }

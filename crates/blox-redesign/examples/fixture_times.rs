@@ -27,6 +27,10 @@ fn main() {
         .map(|(k, _)| k)
         .collect();
     files.sort();
+    // FILTER=substring: only the designs whose name contains it.
+    if let Ok(f) = std::env::var("FILTER") {
+        files.retain(|n| n.contains(&f));
+    }
     let physics = PhysicsParams::default();
     let default = RedesignParams {
         probe: ProbeMode::Hybrid,

@@ -196,10 +196,13 @@ pub fn verdict(blocks: &[Block], physics: &PhysicsParams, mode: ProbeMode) -> (b
     match mode {
         ProbeMode::Stands => (stands(blocks, physics), physics.steps),
         ProbeMode::Settle => settle_verdict(blocks, physics),
+        // Only the optimiser-free certificates: a full program per unstable sample
+        // costs more than its early-exit simulation.
         ProbeMode::Hybrid => {
-            match blox_equilibrium::clear_static_verdict(blocks, physics, &Band::CALIBRATED) {
-                Some(stable) => (stable, 0),
-                None => settle_verdict(blocks, physics),
+            if blox_equilibrium::certainly_stable(blocks, physics, Band::CALIBRATED.tilt) {
+                (true, 0)
+            } else {
+                settle_verdict(blocks, physics)
             }
         }
     }
