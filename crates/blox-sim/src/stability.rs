@@ -203,16 +203,23 @@ const FALLEN_CHECK_EVERY: u32 = 10;
 /// as soon as a block has clearly fallen, which makes unstable cases (most probes of
 /// Phase II) several times cheaper. Stable cases cost a full run.
 pub fn stands(blocks: &[Block], params: &PhysicsParams) -> bool {
+    judge(blocks.len(), simulate_until_fallen(blocks, params), params).stable
+}
+
+/// [`simulate_blocks`], stopped as soon as a block has clearly fallen (moved
+/// [`FALLEN_FACTOR`] times a threshold): the verdict of a full run, with the motions
+/// of that moment for a prefix that fell.
+pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<BlockMotion> {
     let mut world = BlockWorld::new(params);
     for b in blocks {
         world.add_block(b);
     }
     let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
-    let fallen = |world: &BlockWorld, factor: f64| {
+    let fallen = |world: &BlockWorld| {
         start.iter().enumerate().any(|(i, s)| {
             let p = world.pose(i);
-            s.distance_mm(&p) > factor * params.max_displacement_mm
-                || s.angle_to(&p) > factor * params.max_rotation_rad
+            s.distance_mm(&p) > FALLEN_FACTOR * params.max_displacement_mm
+                || s.angle_to(&p) > FALLEN_FACTOR * params.max_rotation_rad
         })
     };
     let mut done = 0;
@@ -220,9 +227,13 @@ pub fn stands(blocks: &[Block], params: &PhysicsParams) -> bool {
         let n = FALLEN_CHECK_EVERY.min(params.steps - done);
         world.run(n);
         done += n;
-        if done < params.steps && fallen(&world, FALLEN_FACTOR) {
-            return false;
+        if fallen(&world) {
+            break;
         }
     }
-    !fallen(&world, 1.0)
+    blocks
+        .iter()
+        .enumerate()
+        .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
+        .collect()
 }
