@@ -479,6 +479,63 @@ impl Setup<'_> {
                     .is_some_and(|r| r <= tol)
     }
 
+    /// The verdict of a statically determinate group (every block on one contact),
+    /// exact and without a program: each contact must hold the centre of mass of
+    /// what rests on it. Friction cannot help under gravity alone: the tangential
+    /// force of every contact of such a stack is zero. An unbalanced contact's
+    /// residual is how far that centre of mass lies past the polygon's nearest edge
+    /// line, in sizes of the block resting there (for one block on one contact, the
+    /// moment slack of the full program); its upper block is the one reported.
+    /// Used with [`EquilibriumOptions::tilt_check`] (the hybrid verdict); `None`:
+    /// not a determinate stack.
+    fn tree_verdict(&self, group: &[usize]) -> Option<GroupVerdict> {
+        let cs: Vec<&Contact> = self
+            .contacts
+            .iter()
+            .filter(|c| group.binary_search(&c.upper).is_ok())
+            .collect();
+        let tree = support_tree(group, &cs)?;
+        let mut load: Vec<(f64, [f64; 2])> = group
+            .iter()
+            .map(|&i| {
+                let b = &self.bodies[i];
+                (b.weight, [b.weight * b.com[0], b.weight * b.com[1]])
+            })
+            .collect();
+        let mut unbalanced = Vec::new();
+        let mut residual = 0.0f64;
+        for (k, c) in tree.iter().enumerate().rev() {
+            let (w, m) = load[k];
+            let p = [m[0] / w, m[1] / w];
+            let out = outside_distance(&c.polygon, p)?;
+            if out > 0.0 {
+                let i = group[k];
+                let r = out / self.bodies[i].size;
+                residual = residual.max(r);
+                if r > self.opts.tolerance {
+                    let (cx, cy) = centroid(&c.polygon);
+                    unbalanced.push(Unbalanced {
+                        index: i,
+                        name: self.blocks[i].name.clone(),
+                        residual: r,
+                        direction: Some(Direction::of_vector(p[0] - cx, p[1] - cy)),
+                    });
+                }
+            }
+            if let Support::Block(j) = c.lower {
+                let l = group.binary_search(&j).ok()?;
+                load[l].0 += w;
+                load[l].1[0] += m[0];
+                load[l].1[1] += m[1];
+            }
+        }
+        Some(GroupVerdict {
+            status: SolveStatus::Solved,
+            residual: Some(residual),
+            unbalanced,
+        })
+    }
+
     /// The sheared test of [`Setup::tilt_holds`] for a statically determinate group
     /// (every block on exactly one contact): each contact carries what rests on it,
     /// so it holds exactly when the centre of mass of that load (sheared) lies
@@ -538,6 +595,11 @@ impl Setup<'_> {
                 residual: Some(0.0),
                 unbalanced: Vec::new(),
             };
+            return (v, 0);
+        }
+        if self.opts.tilt_check.is_some()
+            && let Some(v) = self.tree_verdict(group)
+        {
             return (v, 0);
         }
         let model = self.model(group);
@@ -851,6 +913,26 @@ fn support_tree<'c>(group: &[usize], cs: &[&'c Contact]) -> Option<Vec<&'c Conta
             }
         })
         .collect()
+}
+
+/// How far `p` lies outside the convex counter-clockwise polygon, past its nearest
+/// edge line (mm; 0 inside); `None` for a degenerate polygon (a segment or a point).
+fn outside_distance(poly: &[[f64; 2]], p: [f64; 2]) -> Option<f64> {
+    if poly.len() < 3 || crate::contact::polygon_area(poly) < 1e-6 {
+        return None;
+    }
+    let mut out = 0.0f64;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+        if l < 1e-9 {
+            continue;
+        }
+        // Outward normal of a counter-clockwise edge: (dy, -dx) / l.
+        let d = ((b[1] - a[1]) * (p[0] - a[0]) - (b[0] - a[0]) * (p[1] - a[1])) / l;
+        out = out.max(d);
+    }
+    Some(out)
 }
 
 /// Whether `p` lies inside the convex counter-clockwise polygon (a degenerate one,

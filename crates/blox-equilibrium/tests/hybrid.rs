@@ -82,9 +82,15 @@ fn rows(sets: &[Labelled]) -> Vec<Row> {
     let physics = PhysicsParams::default();
     sets.par_iter()
         .flat_map_iter(|l| {
+            // The verdicts and residuals the hybrid sees: with the tilt test on,
+            // determinate stacks are decided without a program (their residual:
+            // the overhang in sizes of the block).
+            let hybrid = EquilibriumOptions {
+                tilt_check: Some(Band::CALIBRATED.tilt),
+                ..EquilibriumOptions::default()
+            };
             let base =
-                check_equilibrium(&l.design.blocks, &physics, &EquilibriumOptions::default())
-                    .expect("analysis runs");
+                check_equilibrium(&l.design.blocks, &physics, &hybrid).expect("analysis runs");
             let mut held = vec![0.0f64; l.design.blocks.len()];
             for t in GRID {
                 let opts = EquilibriumOptions {
