@@ -1252,30 +1252,40 @@ fn analyse(
     })
 }
 
-/// Whether all of `blocks` (dropped) are certainly in equilibrium and stay so
-/// with the ground tilted by atan(`tilt`) in every direction, without an optimiser:
-/// every group a lone block on the ground, a determinate stack (exact), or
-/// accepted by the elastic springs, under gravity and under each tilt. `false`
-/// means "not shown" (ask [`check_whole`] or a simulation), never "unstable". The
-/// cheap first test of Phase II's hybrid probes.
-pub fn certainly_stable(blocks: &[Block], physics: &PhysicsParams, tilt: f64) -> bool {
+/// The hybrid verdict on all of `blocks` (dropped) without an optimiser, where it
+/// is clear: `Some(true)` when every group is in equilibrium (a lone block on the
+/// ground, a determinate stack, or accepted by the elastic springs) and stays so
+/// with the ground tilted by atan(`tilt`) in every direction; `Some(false)` when a
+/// determinate stack is out of balance by a residual of at least `residual`;
+/// `None` otherwise (ask [`check_whole`] or a simulation). The cheap test of
+/// Phase II's hybrid probes, where a program per sample costs more than the
+/// sample's early-exit simulation.
+pub fn optimiser_free_verdict(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    tilt: f64,
+    residual: f64,
+) -> Option<bool> {
     let opts = EquilibriumOptions::default();
-    let Ok(s) = setup(blocks, physics, &opts) else {
-        return false;
-    };
-    groups(blocks.len(), &s.contacts).iter().all(|g| {
-        let balanced = s.trivially_balanced(g) || {
-            let cs: Vec<&Contact> = s.contacts.iter().filter(|c| g.contains(&c.upper)).collect();
-            match support_tree(g, &cs) {
-                Some(tree) => s.tree_holds(g, &tree, |_| [0.0, 0.0]),
-                None => s
-                    .model(g)
-                    .elastic_certificate()
-                    .is_some_and(|r| r <= opts.tolerance),
+    let s = setup(blocks, physics, &opts).ok()?;
+    let mut all_stable = true;
+    for g in groups(blocks.len(), &s.contacts) {
+        let balanced = if s.trivially_balanced(&g) {
+            true
+        } else if let Some(v) = s.tree_verdict(&g) {
+            let r = v.residual.unwrap_or(0.0);
+            if r >= residual {
+                return Some(false);
             }
+            r <= opts.tolerance
+        } else {
+            s.model(&g)
+                .elastic_certificate()
+                .is_some_and(|r| r <= opts.tolerance)
         };
-        balanced && s.tilt_holds(g, tilt, false)
-    })
+        all_stable &= balanced && s.tilt_holds(&g, tilt, false);
+    }
+    all_stable.then_some(true)
 }
 
 /// The margin of block `index` where it stands in `blocks` (all of them present,

@@ -196,13 +196,18 @@ pub fn verdict(blocks: &[Block], physics: &PhysicsParams, mode: ProbeMode) -> (b
     match mode {
         ProbeMode::Stands => (stands(blocks, physics), physics.steps),
         ProbeMode::Settle => settle_verdict(blocks, physics),
-        // Only the optimiser-free certificates: a full program per unstable sample
-        // costs more than its early-exit simulation.
+        // Only the optimiser-free tests: a full program per unstable sample costs
+        // more than its early-exit simulation.
         ProbeMode::Hybrid => {
-            if blox_equilibrium::certainly_stable(blocks, physics, Band::CALIBRATED.tilt) {
-                (true, 0)
-            } else {
-                settle_verdict(blocks, physics)
+            let band = Band::CALIBRATED;
+            match blox_equilibrium::optimiser_free_verdict(
+                blocks,
+                physics,
+                band.tilt,
+                band.residual,
+            ) {
+                Some(stable) => (stable, 0),
+                None => settle_verdict(blocks, physics),
             }
         }
     }
