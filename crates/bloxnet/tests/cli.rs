@@ -38,6 +38,12 @@ fn check_json_reports_every_prefix_and_resting_poses() {
         }
     }
     assert_eq!(p[3]["stable"], false);
+    assert!(p.iter().all(|q| q.get("method").is_some()), "which check decided");
+    // The simulation's motions: what fell, and how far.
+    let o = run(&["check", s(&f), "--json", "--method", "dynamic"]);
+    let v: Value = serde_json::from_str(&o.stdout).unwrap();
+    let p = v["prefixes"].as_array().unwrap();
+    assert_eq!(p[3]["method"], "dynamic");
     assert!(p[3]["max_disp_mm"].as_f64().unwrap() > 20.0);
     let b = v["blocks"].as_array().unwrap();
     assert_eq!(b[0]["type"], "large-90x70x20-cuboid");
