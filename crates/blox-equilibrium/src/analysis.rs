@@ -560,7 +560,8 @@ impl Setup<'_> {
             .collect();
         for (k, c) in tree.iter().enumerate().rev() {
             let (w, m) = load[k];
-            if !(w > 0.0) {
+            // A weightless or non-finite load: nothing to certify.
+            if w.is_nan() || w <= 0.0 {
                 return false;
             }
             let [dx, dy] = shift(c.z_mm);

@@ -36,8 +36,9 @@
 //!
 //! A 10-block redesign with the paper's parameters takes well under 2 s on two cores
 //! (benches/redesign.rs) thanks to: probes that simulate only the sampled block's
-//! connected component of its own prefix; a verdict that also stops once everything is
-//! at rest ([`ProbeMode::Settle`]); inference along rays of samples
+//! connected component of its own prefix; the hybrid verdict ([`ProbeMode::Hybrid`]:
+//! static tests without an optimiser where they decide, else a simulation that also
+//! stops once everything is at rest, [`ProbeMode::Settle`]); inference along rays of samples
 //! ([`RedesignParams::ray_inference`]); a memo of simulated configurations; and
 //! re-visiting a block only when something that can affect it changed. The default
 //! (margin criterion and the robustness verdict before and after) costs 3-9x that

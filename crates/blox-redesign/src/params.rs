@@ -106,7 +106,7 @@ impl Default for RedesignParams {
             level_tolerance_mm: 0.5,
             min_move_mm: 0.5,
             round_mm: 0.001,
-            probe: ProbeMode::Settle,
+            probe: ProbeMode::Hybrid,
             ray_inference: true,
             margin_weighted_mean: false,
             min_margin: 0.2,

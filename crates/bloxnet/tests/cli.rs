@@ -38,7 +38,10 @@ fn check_json_reports_every_prefix_and_resting_poses() {
         }
     }
     assert_eq!(p[3]["stable"], false);
-    assert!(p.iter().all(|q| q.get("method").is_some()), "which check decided");
+    assert!(
+        p.iter().all(|q| q.get("method").is_some()),
+        "which check decided"
+    );
     // The simulation's motions: what fell, and how far.
     let o = run(&["check", s(&f), "--json", "--method", "dynamic"]);
     let v: Value = serde_json::from_str(&o.stdout).unwrap();
