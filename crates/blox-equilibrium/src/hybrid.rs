@@ -48,7 +48,7 @@ impl Band {
     /// holds 0.07 (random_1_014 4, a counterweight that only acts once the
     /// cylinder tips); 0.1 is 1.4 times that, and sends 10 of the 333 clear stable
     /// prefixes to the simulation. No clear prefix that cannot be balanced stood in
-    /// PyBullet, and the smallest residual of one is 0.0155; below 0.01 (a centre
+    /// PyBullet, and the smallest residual of one is 0.0128; below 0.01 (a centre
     /// of mass within about 1% of the block's size past its support, where the
     /// drop's 0.01 mm landing overlap and contact compliance can still hold it) the
     /// simulation decides.
