@@ -68,6 +68,11 @@ pub struct EquilibriumOptions {
     /// at the contact vertices, one linear solve) gives compressive forces that
     /// balance it: the same verdict, far faster. Off: every group is solved.
     pub elastic_shortcut: bool,
+    /// Also ask, of every prefix in equilibrium, whether it stays in equilibrium
+    /// with the ground tilted by atan(t) in each of the `directions` (every block
+    /// of a group pushed by t times its weight at once): `tilt_holds` per prefix.
+    /// The hybrid verdict's test of "clearly stable" (crate::hybrid); off: `None`.
+    pub tilt_check: Option<f64>,
 }
 
 impl Default for EquilibriumOptions {
@@ -82,6 +87,7 @@ impl Default for EquilibriumOptions {
             max_load_factor: 1.0,
             max_iter: 200,
             elastic_shortcut: true,
+            tilt_check: None,
         }
     }
 }
@@ -134,6 +140,11 @@ impl EquilibriumOptions {
                 "max_load_factor must be in (0, 100], got {}",
                 self.max_load_factor
             ));
+        }
+        if let Some(t) = self.tilt_check
+            && !(pos(t) && t <= 1.0)
+        {
+            p.push(format!("tilt_check must be in (0, 1], got {t}"));
         }
         if self.max_iter == 0 || self.max_iter > 10_000 {
             p.push(format!("max_iter must be 1..=10000, got {}", self.max_iter));
@@ -279,6 +290,10 @@ pub struct PrefixEquilibrium {
     /// Least margin of the prefix and the block that has it.
     pub min_margin: Option<f64>,
     pub weakest_block: Option<usize>,
+    /// With [`EquilibriumOptions::tilt_check`] and a prefix in equilibrium: does it
+    /// stay so with the ground tilted by atan(t) in every direction?
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt_holds: Option<bool>,
 }
 
 /// One contact of the whole design, short form.
@@ -375,6 +390,195 @@ impl Setup<'_> {
         Model::new(bodies, &cs, self.opts.friction)
     }
 
+    /// Does the group (in equilibrium under gravity) stay in equilibrium with the
+    /// ground tilted by atan(t) along each of the option's directions?
+    ///
+    /// A sufficient test, exact for contact forces parallel to the tilted gravity:
+    /// a uniform push of t W_b d on every block makes the load of each block lean
+    /// by t, and vertex forces leaning the same way balance it exactly when, in the
+    /// sheared frame x' = x + t z d, they balance the untilted problem (the
+    /// moments of parallel forces only see the offsets across them). So the tilted
+    /// problem is the gravity verdict's certificates (elastic springs, then the
+    /// frictionless program) on the geometry sheared by t: centres of mass move by
+    /// t z_com d, contact polygons by t z_contact d. Such forces lean by t from
+    /// the normal: friction holds them where t <= mu cos(pi / facets) (the
+    /// pyramid's inscribed cone).
+    fn tilt_holds(&self, group: &[usize], t: f64, programs: bool) -> bool {
+        let inside = |i: usize| group.binary_search(&i).is_ok();
+        let cs: Vec<&Contact> = self
+            .contacts
+            .iter()
+            .filter(|c| {
+                inside(c.upper)
+                    && match c.lower {
+                        Support::Ground => true,
+                        Support::Block(j) => inside(j),
+                    }
+            })
+            .collect();
+        let cone = match self.opts.friction {
+            FrictionModel::Pyramid { facets } => (std::f64::consts::PI / facets as f64).cos(),
+            FrictionModel::Cone => 1.0,
+        };
+        if cs.iter().any(|c| t > c.mu * cone) {
+            return false;
+        }
+        let tree = support_tree(group, &cs);
+        (0..self.opts.directions).all(|k| {
+            let d = Direction::of_index(k, self.opts.directions).xy;
+            let shift = |z: f64| [t * z * d[0], t * z * d[1]];
+            if let Some(tree) = &tree {
+                return self.tree_holds(group, tree, shift);
+            }
+            self.sheared_program_holds(group, &cs, t, d, programs)
+        })
+    }
+
+    /// The sheared test of [`Setup::tilt_holds`] by the certificates: the elastic
+    /// springs, then the frictionless program.
+    /// `programs`: the frictionless program when the springs cannot accept (else
+    /// only the springs: a cheaper, more conservative test).
+    fn sheared_program_holds(
+        &self,
+        group: &[usize],
+        cs: &[&Contact],
+        t: f64,
+        d: [f64; 2],
+        programs: bool,
+    ) -> bool {
+        let shift = |z: f64| [t * z * d[0], t * z * d[1]];
+        let bodies: Vec<Body> = group
+            .iter()
+            .map(|&i| {
+                let mut b = self.bodies[i].clone();
+                let [dx, dy] = shift(b.com[2]);
+                b.com[0] += dx;
+                b.com[1] += dy;
+                b
+            })
+            .collect();
+        let sheared: Vec<Contact> = cs
+            .iter()
+            .map(|c| {
+                let [dx, dy] = shift(c.z_mm);
+                let mut c = (*c).clone();
+                for v in &mut c.polygon {
+                    v[0] += dx;
+                    v[1] += dy;
+                }
+                c
+            })
+            .collect();
+        let refs: Vec<&Contact> = sheared.iter().collect();
+        let model = Model::new(bodies, &refs, self.opts.friction);
+        let tol = self.opts.tolerance;
+        model.elastic_certificate().is_some_and(|r| r <= tol)
+            || programs
+                && model
+                    .balance_fast(self.opts.max_iter)
+                    .is_some_and(|r| r <= tol)
+    }
+
+    /// The verdict of a statically determinate group (every block on one contact),
+    /// exact and without a program: each contact must hold the centre of mass of
+    /// what rests on it. Friction cannot help under gravity alone: the tangential
+    /// force of every contact of such a stack is zero. An unbalanced contact's
+    /// residual is how far that centre of mass lies past the polygon's nearest edge
+    /// line, in sizes of the block resting there (for one block on one contact, the
+    /// moment slack of the full program); its upper block is the one reported.
+    /// Used with [`EquilibriumOptions::tilt_check`] (the hybrid verdict); `None`:
+    /// not a determinate stack.
+    fn tree_verdict(&self, group: &[usize]) -> Option<GroupVerdict> {
+        let cs: Vec<&Contact> = self
+            .contacts
+            .iter()
+            .filter(|c| group.binary_search(&c.upper).is_ok())
+            .collect();
+        let tree = support_tree(group, &cs)?;
+        let mut load: Vec<(f64, [f64; 2])> = group
+            .iter()
+            .map(|&i| {
+                let b = &self.bodies[i];
+                (b.weight, [b.weight * b.com[0], b.weight * b.com[1]])
+            })
+            .collect();
+        let mut unbalanced = Vec::new();
+        let mut residual = 0.0f64;
+        for (k, c) in tree.iter().enumerate().rev() {
+            let (w, m) = load[k];
+            let p = [m[0] / w, m[1] / w];
+            let out = outside_distance(&c.polygon, p)?;
+            if out > 0.0 {
+                let i = group[k];
+                let r = out / self.bodies[i].size;
+                residual = residual.max(r);
+                if r > self.opts.tolerance {
+                    let (cx, cy) = centroid(&c.polygon);
+                    unbalanced.push(Unbalanced {
+                        index: i,
+                        name: self.blocks[i].name.clone(),
+                        residual: r,
+                        direction: Some(Direction::of_vector(p[0] - cx, p[1] - cy)),
+                    });
+                }
+            }
+            if let Support::Block(j) = c.lower {
+                let l = group.binary_search(&j).ok()?;
+                load[l].0 += w;
+                load[l].1[0] += m[0];
+                load[l].1[1] += m[1];
+            }
+        }
+        Some(GroupVerdict {
+            status: SolveStatus::Solved,
+            residual: Some(residual),
+            unbalanced,
+        })
+    }
+
+    /// The sheared test of [`Setup::tilt_holds`] for a statically determinate group
+    /// (every block on exactly one contact): each contact carries what rests on it,
+    /// so it holds exactly when the centre of mass of that load (sheared) lies
+    /// inside its polygon (sheared alike). No program, and the same answer.
+    fn tree_holds(
+        &self,
+        group: &[usize],
+        tree: &[&Contact],
+        shift: impl Fn(f64) -> [f64; 2],
+    ) -> bool {
+        // Later blocks rest on earlier ones: add each load to its support, top down.
+        let mut load: Vec<(f64, [f64; 2])> = group
+            .iter()
+            .map(|&i| {
+                let b = &self.bodies[i];
+                let [dx, dy] = shift(b.com[2]);
+                (
+                    b.weight,
+                    [b.weight * (b.com[0] + dx), b.weight * (b.com[1] + dy)],
+                )
+            })
+            .collect();
+        for (k, c) in tree.iter().enumerate().rev() {
+            let (w, m) = load[k];
+            // A weightless or non-finite load: nothing to certify.
+            if w.is_nan() || w <= 0.0 {
+                return false;
+            }
+            let [dx, dy] = shift(c.z_mm);
+            let p = [m[0] / w - dx, m[1] / w - dy];
+            if !inside_convex(&c.polygon, p) {
+                return false;
+            }
+            if let Support::Block(j) = c.lower {
+                let l = group.binary_search(&j).expect("supports are in the group");
+                load[l].0 += w;
+                load[l].1[0] += m[0];
+                load[l].1[1] += m[1];
+            }
+        }
+        true
+    }
+
     /// A lone block standing on the ground on its whole footprint is balanced: its
     /// centre of mass is the centre of its footprint. No program needed.
     fn trivially_balanced(&self, group: &[usize]) -> bool {
@@ -392,6 +596,11 @@ impl Setup<'_> {
                 residual: Some(0.0),
                 unbalanced: Vec::new(),
             };
+            return (v, 0);
+        }
+        if self.opts.tilt_check.is_some()
+            && let Some(v) = self.tree_verdict(group)
+        {
             return (v, 0);
         }
         let model = self.model(group);
@@ -692,6 +901,53 @@ fn validate_physics(physics: &PhysicsParams, blocks: &[Block]) -> Result<(), Equ
 }
 
 /// Groups of `0..n` connected through block-on-block contacts, each sorted.
+/// Each block's one supporting contact, in the group's order, when every block of
+/// the group rests on exactly one (ground or block): a statically determinate stack.
+fn support_tree<'c>(group: &[usize], cs: &[&'c Contact]) -> Option<Vec<&'c Contact>> {
+    group
+        .iter()
+        .map(|&i| {
+            let mut under = cs.iter().filter(|c| c.upper == i);
+            match (under.next(), under.next()) {
+                (Some(c), None) => Some(*c),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+/// How far `p` lies outside the convex counter-clockwise polygon, past its nearest
+/// edge line (mm; 0 inside); `None` for a degenerate polygon (a segment or a point).
+fn outside_distance(poly: &[[f64; 2]], p: [f64; 2]) -> Option<f64> {
+    if poly.len() < 3 || crate::contact::polygon_area(poly) < 1e-6 {
+        return None;
+    }
+    let mut out = 0.0f64;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+        if l < 1e-9 {
+            continue;
+        }
+        // Outward normal of a counter-clockwise edge: (dy, -dx) / l.
+        let d = ((b[1] - a[1]) * (p[0] - a[0]) - (b[0] - a[0]) * (p[1] - a[1])) / l;
+        out = out.max(d);
+    }
+    Some(out)
+}
+
+/// Whether `p` lies inside the convex counter-clockwise polygon (a degenerate one,
+/// a segment or a point, holds nothing for sure: false).
+fn inside_convex(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    if poly.len() < 3 || crate::contact::polygon_area(poly) < 1e-6 {
+        return false;
+    }
+    (0..poly.len()).all(|i| {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0
+    })
+}
+
 fn groups(n: usize, contacts: &[Contact]) -> Vec<Vec<usize>> {
     let mut parent: Vec<usize> = (0..n).collect();
     fn find(p: &mut [usize], mut i: usize) -> usize {
@@ -755,13 +1011,43 @@ pub fn check_equilibrium(
     physics: &PhysicsParams,
     opts: &EquilibriumOptions,
 ) -> Result<EquilibriumReport, EquilibriumError> {
+    let sizes: Vec<usize> = (1..=blocks.len()).collect();
+    analyse(blocks, physics, opts, &sizes)
+}
+
+/// [`check_equilibrium`] of the whole set of blocks only (one prefix, all of them):
+/// e.g. one sampled configuration of Phase II. `prefixes` has that one entry,
+/// `first_unstable` is the last block when it is unstable, and no construction
+/// margins are computed.
+pub fn check_whole(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+) -> Result<EquilibriumReport, EquilibriumError> {
+    let opts = EquilibriumOptions {
+        margins: match opts.margins {
+            MarginScope::AllPrefixes => MarginScope::Final,
+            m => m,
+        },
+        ..opts.clone()
+    };
+    analyse(blocks, physics, &opts, &[blocks.len()])
+}
+
+/// The analysis of the prefixes of the given sizes (increasing).
+fn analyse(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+    sizes: &[usize],
+) -> Result<EquilibriumReport, EquilibriumError> {
     let s = setup(blocks, physics, opts)?;
     let n = blocks.len();
-    // Distinct groups over all prefixes, and which groups make up each prefix.
+    // Distinct groups over the prefixes, and which groups make up each prefix.
     let mut ids: HashMap<Vec<usize>, usize> = HashMap::new();
     let mut distinct: Vec<Vec<usize>> = Vec::new();
-    let mut prefix_groups: Vec<Vec<usize>> = Vec::with_capacity(n);
-    for k in 1..=n {
+    let mut prefix_groups: Vec<Vec<usize>> = Vec::with_capacity(sizes.len());
+    for &k in sizes {
         let gs = groups(k, &s.contacts);
         let mut here = Vec::with_capacity(gs.len());
         for g in gs {
@@ -775,6 +1061,14 @@ pub fn check_equilibrium(
     }
     let verdicts: Vec<(GroupVerdict, usize)> = distinct.par_iter().map(|g| s.verdict(g)).collect();
     let mut programs: usize = verdicts.iter().map(|v| v.1).sum();
+    let tilts: Vec<Option<bool>> = distinct
+        .par_iter()
+        .zip(&verdicts)
+        .map(|(g, (v, _))| match (opts.tilt_check, v.residual) {
+            (Some(t), Some(r)) if r <= opts.tolerance => Some(s.tilt_holds(g, t, true)),
+            _ => None,
+        })
+        .collect();
     // Which groups need margins.
     let wanted: Vec<bool> = match opts.margins {
         MarginScope::None => vec![false; distinct.len()],
@@ -815,7 +1109,7 @@ pub fn check_equilibrium(
         .collect();
 
     let mut prefixes = Vec::with_capacity(n);
-    for (k, here) in prefix_groups.iter().enumerate() {
+    for (&size, here) in sizes.iter().zip(&prefix_groups) {
         let mut status = SolveStatus::Solved;
         let (mut residual, mut failed, mut unstable) = (0.0f64, false, false);
         let mut unbalanced = Vec::new();
@@ -861,7 +1155,7 @@ pub fn check_equilibrium(
                 })
         });
         prefixes.push(PrefixEquilibrium {
-            n: k + 1,
+            n: size,
             verdict,
             feasible: match verdict {
                 Verdict::Stable => Some(true),
@@ -875,9 +1169,19 @@ pub fn check_equilibrium(
             margins: prefix_margins,
             min_margin: weakest.map(|w| w.1),
             weakest_block: weakest.map(|w| w.0),
+            tilt_holds: if verdict == Verdict::Stable {
+                here.iter()
+                    .map(|&g| tilts[g])
+                    .try_fold(true, |all, h| h.map(|h| all && h))
+            } else {
+                None
+            },
         });
     }
-    let first_unstable = prefixes.iter().position(|p| p.verdict == Verdict::Unstable);
+    let first_unstable = prefixes
+        .iter()
+        .find(|p| p.verdict == Verdict::Unstable)
+        .map(|p| p.n - 1);
     let solver_failures = prefixes
         .iter()
         .filter(|p| p.verdict == Verdict::SolverFailed)
@@ -897,7 +1201,7 @@ pub fn check_equilibrium(
                 .and_then(|ms| ms.iter().find(|m| m.index == i).cloned());
             let (mut cons, mut at): (Option<BlockMargin>, Option<usize>) = (None, None);
             if opts.margins == MarginScope::AllPrefixes {
-                for p in &prefixes[i..] {
+                for p in prefixes.iter().filter(|p| p.n > i) {
                     let Some(m) = p
                         .margins
                         .as_ref()
@@ -949,6 +1253,42 @@ pub fn check_equilibrium(
     })
 }
 
+/// The hybrid verdict on all of `blocks` (dropped) without an optimiser, where it
+/// is clear: `Some(true)` when every group is in equilibrium (a lone block on the
+/// ground, a determinate stack, or accepted by the elastic springs) and stays so
+/// with the ground tilted by atan(`tilt`) in every direction; `Some(false)` when a
+/// determinate stack is out of balance by a residual of at least `residual`;
+/// `None` otherwise (ask [`check_whole`] or a simulation). The cheap test of
+/// Phase II's hybrid probes, where a program per sample costs more than the
+/// sample's early-exit simulation.
+pub fn optimiser_free_verdict(
+    blocks: &[Block],
+    physics: &PhysicsParams,
+    tilt: f64,
+    residual: f64,
+) -> Option<bool> {
+    let opts = EquilibriumOptions::default();
+    let s = setup(blocks, physics, &opts).ok()?;
+    let mut all_stable = true;
+    for g in groups(blocks.len(), &s.contacts) {
+        let balanced = if s.trivially_balanced(&g) {
+            true
+        } else if let Some(v) = s.tree_verdict(&g) {
+            let r = v.residual.unwrap_or(0.0);
+            if r >= residual {
+                return Some(false);
+            }
+            r <= opts.tolerance
+        } else {
+            s.model(&g)
+                .elastic_certificate()
+                .is_some_and(|r| r <= opts.tolerance)
+        };
+        all_stable &= balanced && s.tilt_holds(&g, tilt, false);
+    }
+    all_stable.then_some(true)
+}
+
 /// The margin of block `index` where it stands in `blocks` (all of them present,
 /// dropped): e.g. a sampled position of Phase II, with `blocks` = its prefix.
 /// Only the blocks connected to it are part of the program.
@@ -991,4 +1331,52 @@ fn margin_of_one(s: &Setup<'_>, group: &[usize], index: usize) -> BlockMargin {
     // group of a sampled block is small.
     let (ms, _) = s.margins_for(group, &[index]);
     ms.into_iter().next().expect("one margin")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use blox_core::Design;
+
+    /// The determinate-stack shortcut of the tilt test answers as the sheared
+    /// programs do, on every group of every fixture prefix, at tilts across the band.
+    #[test]
+    fn tree_tilt_test_equals_the_sheared_program() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures");
+        let physics = PhysicsParams::default();
+        let opts = EquilibriumOptions::default();
+        let mut compared = 0;
+        for set in ["stability", "handmade"] {
+            for e in std::fs::read_dir(root.join(set)).unwrap() {
+                let path = e.unwrap().path();
+                if path.file_name().unwrap() == "labels.json" {
+                    continue;
+                }
+                let mut d = Design::from_file(&path).unwrap();
+                blox_sim::drop_design(&mut d);
+                let s = setup(&d.blocks, &physics, &opts).unwrap();
+                for g in groups(d.blocks.len(), &s.contacts) {
+                    let cs: Vec<&Contact> =
+                        s.contacts.iter().filter(|c| g.contains(&c.upper)).collect();
+                    let Some(tree) = support_tree(&g, &cs) else {
+                        continue;
+                    };
+                    for t in [0.0, 0.02, 0.1, 0.2] {
+                        for k in 0..8 {
+                            let dir = Direction::of_index(k, 8).xy;
+                            let shift = |z: f64| [t * z * dir[0], t * z * dir[1]];
+                            assert_eq!(
+                                s.tree_holds(&g, &tree, shift),
+                                s.sheared_program_holds(&g, &cs, t, dir, true),
+                                "{} group {g:?} tilt {t} direction {k}",
+                                path.display()
+                            );
+                            compared += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared}");
+    }
 }

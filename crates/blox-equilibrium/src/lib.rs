@@ -16,6 +16,10 @@
 //!   residual, the solver status (a failed solve is never called "unstable"), and
 //!   per block a margin: the largest horizontal load factor it can take, its weak
 //!   direction and whether it would tip or slide. [`block_margin`] for one block.
+//! - [`hybrid`]: [`check_stability`]: the default stability verdict of every
+//!   caller: static equilibrium where it is clearly decided (a tilt test for
+//!   "clearly stable", the residual for "clearly unstable"), the paper's
+//!   simulation in the band between; each prefix says which decided.
 //! - [`feedback`]: [`margin_feedback`]: sentences for the VLM ("block \"neck\" is
 //!   close to tipping towards +x (margin 0.04)").
 //! - [`robust`]: [`check_robust`]: the robustness verdict per prefix: a static
@@ -53,6 +57,7 @@
 pub mod analysis;
 pub mod contact;
 pub mod feedback;
+pub mod hybrid;
 pub mod model;
 pub mod robust;
 pub mod weakspots;
@@ -60,10 +65,14 @@ pub mod weakspots;
 pub use analysis::{
     BlockMargin, BlockSummary, ContactSummary, Direction, EquilibriumError, EquilibriumOptions,
     EquilibriumReport, LimitMode, MarginScope, PrefixEquilibrium, Unbalanced, Verdict,
-    block_margin, check_equilibrium,
+    block_margin, check_equilibrium, check_whole, optimiser_free_verdict,
 };
 pub use contact::{Contact, Support, contacts};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};
+pub use hybrid::{
+    Band, HybridReport, Method, StabilityOptions, check_stability, check_stability_with,
+    clear_static_verdict,
+};
 pub use model::{FrictionModel, SolveStatus};
 pub use robust::{
     PrefixRobustness, RobustOptions, Robustness, RobustnessSummary, check_robust, jittered,

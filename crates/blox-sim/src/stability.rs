@@ -30,11 +30,25 @@ pub struct BlockMotion {
     pub final_pose: BlockPose,
 }
 
+/// Which check decided a prefix's verdict.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decider {
+    /// The paper's simulation: 500 steps, the motions measured.
+    #[default]
+    Dynamic,
+    /// Static equilibrium, clearly in or out of balance (blox-equilibrium's hybrid
+    /// verdict): nothing simulated, so the motions are zero.
+    Equilibrium,
+}
+
 /// Verdict on one prefix (the first `n` blocks).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PrefixReport {
     pub n: usize,
     pub stable: bool,
+    /// What decided `stable`.
+    pub method: Decider,
     /// Largest displacement (mm) and rotation (rad) of any block of the prefix.
     pub max_disp_mm: f64,
     pub max_rot_rad: f64,
@@ -120,6 +134,7 @@ pub fn judge(n: usize, motions: Vec<BlockMotion>, params: &PhysicsParams) -> Pre
     let max_rot_rad = motions.iter().map(|m| m.rotation_rad).fold(0.0, f64::max);
     PrefixReport {
         n,
+        method: Decider::Dynamic,
         stable: max_disp_mm <= params.max_displacement_mm && max_rot_rad <= params.max_rotation_rad,
         max_disp_mm,
         max_rot_rad,
@@ -131,18 +146,50 @@ pub fn judge(n: usize, motions: Vec<BlockMotion>, params: &PhysicsParams) -> Pre
     }
 }
 
-/// Checks every prefix of a dropped design (blocks in drop order, `position.z` set).
-pub fn check_prefixes(blocks: &[Block], params: &PhysicsParams) -> StabilityReport {
-    let prefixes: Vec<PrefixReport> = (1..=blocks.len())
-        .into_par_iter()
-        .map(|n| judge(n, simulate_blocks(&blocks[..n], params), params))
+/// The report of a prefix whose verdict was decided without simulating it: every
+/// block where it was placed (no motion), `worst` the block that decided (e.g. the
+/// one that cannot be balanced).
+pub fn unsimulated(n: usize, blocks: &[Block], stable: bool, worst: usize) -> PrefixReport {
+    let motions: Vec<BlockMotion> = blocks[..n]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let p = BlockPose::of(b);
+            motion(i, b, &p, &p)
+        })
         .collect();
+    let worst = worst.min(n - 1);
+    PrefixReport {
+        n,
+        stable,
+        method: Decider::Equilibrium,
+        max_disp_mm: 0.0,
+        max_rot_rad: 0.0,
+        worst_block: blocks[worst].name.clone(),
+        worst_block_index: worst,
+        displacement_mm: [0.0; 3],
+        rotation_rad: 0.0,
+        motions,
+    }
+}
+
+/// A report from per-prefix verdicts (in order, prefix 1 first).
+pub fn report_of(prefixes: Vec<PrefixReport>) -> StabilityReport {
     let first_unstable = prefixes.iter().position(|p| !p.stable);
     StabilityReport {
         stable: first_unstable.is_none(),
         first_unstable,
         prefixes,
     }
+}
+
+/// Checks every prefix of a dropped design (blocks in drop order, `position.z` set).
+pub fn check_prefixes(blocks: &[Block], params: &PhysicsParams) -> StabilityReport {
+    let prefixes: Vec<PrefixReport> = (1..=blocks.len())
+        .into_par_iter()
+        .map(|n| judge(n, simulate_blocks(&blocks[..n], params), params))
+        .collect();
+    report_of(prefixes)
 }
 
 /// A block that has moved this many times the threshold is taken as fallen: it does
@@ -156,16 +203,23 @@ const FALLEN_CHECK_EVERY: u32 = 10;
 /// as soon as a block has clearly fallen, which makes unstable cases (most probes of
 /// Phase II) several times cheaper. Stable cases cost a full run.
 pub fn stands(blocks: &[Block], params: &PhysicsParams) -> bool {
+    judge(blocks.len(), simulate_until_fallen(blocks, params), params).stable
+}
+
+/// [`simulate_blocks`], stopped as soon as a block has clearly fallen (moved
+/// [`FALLEN_FACTOR`] times a threshold): the verdict of a full run, with the motions
+/// of that moment for a prefix that fell.
+pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<BlockMotion> {
     let mut world = BlockWorld::new(params);
     for b in blocks {
         world.add_block(b);
     }
     let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
-    let fallen = |world: &BlockWorld, factor: f64| {
+    let fallen = |world: &BlockWorld| {
         start.iter().enumerate().any(|(i, s)| {
             let p = world.pose(i);
-            s.distance_mm(&p) > factor * params.max_displacement_mm
-                || s.angle_to(&p) > factor * params.max_rotation_rad
+            s.distance_mm(&p) > FALLEN_FACTOR * params.max_displacement_mm
+                || s.angle_to(&p) > FALLEN_FACTOR * params.max_rotation_rad
         })
     };
     let mut done = 0;
@@ -173,9 +227,13 @@ pub fn stands(blocks: &[Block], params: &PhysicsParams) -> bool {
         let n = FALLEN_CHECK_EVERY.min(params.steps - done);
         world.run(n);
         done += n;
-        if done < params.steps && fallen(&world, FALLEN_FACTOR) {
-            return false;
+        if fallen(&world) {
+            break;
         }
     }
-    !fallen(&world, 1.0)
+    blocks
+        .iter()
+        .enumerate()
+        .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
+        .collect()
 }
