@@ -373,11 +373,11 @@ struct Setup<'a> {
 }
 
 impl Setup<'_> {
-    fn model(&self, group: &[usize]) -> Model {
-        let bodies: Vec<Body> = group.iter().map(|&i| self.bodies[i].clone()).collect();
+    /// The contacts of the group's blocks on each other and on the ground
+    /// (`group` sorted).
+    fn contacts_within(&self, group: &[usize]) -> Vec<&Contact> {
         let inside = |i: usize| group.binary_search(&i).is_ok();
-        let cs: Vec<&Contact> = self
-            .contacts
+        self.contacts
             .iter()
             .filter(|c| {
                 inside(c.upper)
@@ -386,7 +386,12 @@ impl Setup<'_> {
                         Support::Block(j) => inside(j),
                     }
             })
-            .collect();
+            .collect()
+    }
+
+    fn model(&self, group: &[usize]) -> Model {
+        let bodies: Vec<Body> = group.iter().map(|&i| self.bodies[i].clone()).collect();
+        let cs = self.contacts_within(group);
         Model::new(bodies, &cs, self.opts.friction)
     }
 
@@ -404,18 +409,7 @@ impl Setup<'_> {
     /// the normal: friction holds them where t <= mu cos(pi / facets) (the
     /// pyramid's inscribed cone).
     fn tilt_holds(&self, group: &[usize], t: f64, programs: bool) -> bool {
-        let inside = |i: usize| group.binary_search(&i).is_ok();
-        let cs: Vec<&Contact> = self
-            .contacts
-            .iter()
-            .filter(|c| {
-                inside(c.upper)
-                    && match c.lower {
-                        Support::Ground => true,
-                        Support::Block(j) => inside(j),
-                    }
-            })
-            .collect();
+        let cs = self.contacts_within(group);
         let cone = match self.opts.friction {
             FrictionModel::Pyramid { facets } => (std::f64::consts::PI / facets as f64).cos(),
             FrictionModel::Cone => 1.0,
