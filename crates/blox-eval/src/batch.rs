@@ -206,6 +206,9 @@ pub struct BatchSummary {
     pub stable: usize,
     pub http_requests: u64,
     pub wall_seconds: f64,
+    /// Objects designed by this run per minute (`None` in files of older versions).
+    #[serde(default)]
+    pub throughput: Option<crate::Throughput>,
     pub rows: Vec<ObjectRow>,
 }
 
@@ -448,6 +451,12 @@ pub async fn run_batch(
         stable: rows.iter().filter(|r| r.stable == Some(true)).count(),
         http_requests: rows.iter().filter_map(|r| r.http_requests).sum(),
         wall_seconds: started.elapsed().as_secs_f64(),
+        throughput: Some(crate::Throughput::new(
+            count("done") + count("failed"),
+            "objects",
+            started.elapsed().as_secs_f64(),
+            opts.jobs(),
+        )),
         rows,
     };
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");

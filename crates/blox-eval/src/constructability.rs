@@ -11,8 +11,11 @@
 //! | III | blocks singulated, after redesign | the same |
 //!
 //! Means are over designs (each design weighs the same, as the paper's rows do).
-//! Designs run in parallel (rayon), and so do the trials of each design; the
-//! numbers depend on the seed only.
+//! Designs run in parallel (rayon), the largest first, each taken by the next free
+//! thread, and so do the trials of each design; the numbers depend on the seed
+//! only. A redesign that moved nothing has its Table III trials from the "as
+//! designed" ones (the same design and seeds: the same trials). The report says how
+//! many trials this run made and how fast ([`crate::Throughput`]).
 //!
 //! Resumable: each design's row is written (atomically) to
 //! `eval/constructability/<slug>.json` as soon as it is done, with the settings and
@@ -243,6 +246,9 @@ pub struct ConstructabilityReport {
     /// Designs with an error.
     pub errors: usize,
     pub wall_seconds: f64,
+    /// Trials run by this run (rows taken from an earlier run not counted).
+    #[serde(default)]
+    pub throughput: Option<crate::Throughput>,
 }
 
 /// Loads a design as `bloxnet assemble` does: matched to the set, typed, dropped.
@@ -260,7 +266,9 @@ fn trials(
     set: &BlockSet,
     opts: &ConstructabilityOptions,
     singulated: bool,
+    run: &AtomicUsize,
 ) -> ConditionResult {
+    run.fetch_add(opts.trials as usize, Ordering::Relaxed);
     let t = Instant::now();
     let params = TwinParams {
         singulated,
@@ -284,6 +292,7 @@ fn evaluate(
     index: usize,
     marker: &DoneMarker,
     opts: &ConstructabilityOptions,
+    run: &AtomicUsize,
 ) -> DesignRow {
     let o = &list.objects()[index];
     let mut row = DesignRow {
@@ -321,23 +330,37 @@ fn evaluate(
     row.blocks = design.blocks.len();
     let mut errors = Vec::new();
     // As `bloxnet assemble --sim [--no-redesign]` prepares it (blox_twin::evaluate).
-    if opts.table_iii {
-        match prepare_design(&design, &set, false) {
-            Ok(p) => row.table_iii_as_designed = Some(trials(&p, &set, opts, true)),
+    let as_designed = opts.table_iii.then(|| prepare_design(&design, &set, false));
+    let redesigned = (opts.table_ii || opts.table_iii).then(|| prepare_design(&design, &set, true));
+    if let Some(p) = &as_designed {
+        match p {
+            Ok(p) => row.table_iii_as_designed = Some(trials(p, &set, opts, true, run)),
             Err(e) => errors.push(format!("as designed: {e}")),
         }
     }
-    if opts.table_ii || opts.table_iii {
-        match prepare_design(&design, &set, true) {
-            Err(e) => errors.push(e.to_string()),
-            Ok(p) => {
-                row.redesign = p.redesign.clone();
-                if opts.table_ii {
-                    row.table_ii = Some(trials(&p, &set, opts, false));
-                }
-                if opts.table_iii {
-                    row.table_iii_redesigned = Some(trials(&p, &set, opts, true));
-                }
+    match redesigned {
+        None => {}
+        Some(Err(e)) => errors.push(e.to_string()),
+        Some(Ok(p)) => {
+            row.redesign = p.redesign.clone();
+            if opts.table_ii {
+                row.table_ii = Some(trials(&p, &set, opts, false, run));
+            }
+            if opts.table_iii {
+                // A redesign that moved nothing builds the same design with the same
+                // seeds: its trials are the ones just run (the same numbers).
+                let same = as_designed
+                    .as_ref()
+                    .and_then(|a| a.as_ref().ok())
+                    .is_some_and(|a| a.design == p.design && a.assignments == p.assignments);
+                row.table_iii_redesigned = match (&row.table_iii_as_designed, same) {
+                    (Some(r), true) => Some(ConditionResult {
+                        redesigned: true,
+                        seconds: 0.0,
+                        ..r.clone()
+                    }),
+                    _ => Some(trials(&p, &set, opts, true, run)),
+                };
             }
         }
     }
@@ -387,17 +410,30 @@ pub fn run_constructability(
         remove_stale_partials(&d)?;
     }
     let done = AtomicUsize::new(0);
-    let designs: Vec<DesignRow> = chosen
-        .par_iter()
-        .map(|&i| -> Result<DesignRow, EvalError> {
+    let trials_run = AtomicUsize::new(0);
+    // Largest designs first, each taken by the next free thread (the trials of a
+    // design spread over the threads too): the longest come early, so no core sits
+    // idle at the end waiting for one last big design.
+    let mut order: Vec<(usize, usize, DoneMarker)> = chosen
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let marker = read_done(dir, &list.objects()[i].slug()).expect("chosen as finished");
+            (k, i, marker)
+        })
+        .collect();
+    order.sort_by_key(|(k, _, m)| (std::cmp::Reverse(m.blocks), *k));
+    let mut rows: Vec<(usize, DesignRow)> = order
+        .into_iter()
+        .par_bridge()
+        .map(|(k, i, marker)| -> Result<(usize, DesignRow), EvalError> {
             let slug = list.objects()[i].slug();
-            let marker = read_done(dir, &slug).expect("only finished designs are evaluated");
             let key = row_key(opts, &marker);
             let path = rows_dir.join(format!("{slug}.json"));
             let row = match earlier_row(&path, &key) {
                 Some(row) => row,
                 None => {
-                    let row = evaluate(dir, list, i, &marker, opts);
+                    let row = evaluate(dir, list, i, &marker, opts, &trials_run);
                     let file = RowFile {
                         format: ROW_FORMAT.into(),
                         key,
@@ -408,11 +444,14 @@ pub fn run_constructability(
                     file.row
                 }
             };
-            let k = done.fetch_add(1, Ordering::SeqCst) + 1;
-            progress(&row, k, chosen.len());
-            Ok(row)
+            let n = done.fetch_add(1, Ordering::SeqCst) + 1;
+            progress(&row, n, chosen.len());
+            Ok((k, row))
         })
         .collect::<Result<_, _>>()?;
+    // Back in list order.
+    rows.sort_by_key(|(k, _)| *k);
+    let designs: Vec<DesignRow> = rows.into_iter().map(|(_, r)| r).collect();
     let report = ConstructabilityReport {
         format: "bloxnet-constructability/1".into(),
         trials: opts.trials,
@@ -434,6 +473,12 @@ pub fn run_constructability(
         errors: designs.iter().filter(|d| d.error.is_some()).count(),
         designs,
         wall_seconds: started.elapsed().as_secs_f64(),
+        throughput: Some(crate::Throughput::new(
+            trials_run.into_inner(),
+            "trials",
+            started.elapsed().as_secs_f64(),
+            rayon::current_num_threads(),
+        )),
     };
     let text = serde_json::to_string_pretty(&report).expect("report serialises");
     write_atomic(&dir.join(RESULTS), text.as_bytes())?;

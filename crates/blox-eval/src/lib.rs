@@ -43,6 +43,57 @@ pub use report::{ReportFiles, write_report};
 
 use std::path::{Path, PathBuf};
 
+/// How fast a run went: the work it did itself (not what an earlier run left on
+/// disk) over its wall time, with the threads it had, so runs on different
+/// machines or with `--jobs` can be compared.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Throughput {
+    /// Items done by this run ("objects", "trials").
+    pub done: usize,
+    pub unit: String,
+    pub per_minute: f64,
+    /// Wall seconds per item, and per item and thread (the cost on one core).
+    pub seconds_each: f64,
+    pub thread_seconds_each: f64,
+    pub threads: usize,
+}
+
+impl Throughput {
+    pub fn new(done: usize, unit: &str, wall_seconds: f64, threads: usize) -> Throughput {
+        let each = if done > 0 {
+            wall_seconds / done as f64
+        } else {
+            0.0
+        };
+        Throughput {
+            done,
+            unit: unit.into(),
+            per_minute: if wall_seconds > 0.0 {
+                60.0 * done as f64 / wall_seconds
+            } else {
+                0.0
+            },
+            seconds_each: each,
+            thread_seconds_each: each * threads as f64,
+            threads,
+        }
+    }
+
+    /// "480 trials, 226/min, 0.27 s each on 2 threads (0.53 s per thread)".
+    pub fn line(&self) -> String {
+        format!(
+            "{} {}, {:.0}/min, {:.2} s each on {} thread{} ({:.2} s per thread)",
+            self.done,
+            self.unit,
+            self.per_minute,
+            self.seconds_each,
+            self.threads,
+            if self.threads == 1 { "" } else { "s" },
+            self.thread_seconds_each
+        )
+    }
+}
+
 /// Why an evaluation step could not run (as opposed to one design failing in it).
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {

@@ -1003,6 +1003,7 @@ mod tests {
             mean_table_iii_redesigned: None,
             errors: 0,
             wall_seconds: 0.0,
+            throughput: None,
         }
     }
 

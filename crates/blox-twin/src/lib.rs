@@ -77,6 +77,9 @@ pub struct TwinParams {
     /// Check every plan before running it (reachability, singularities, clearance
     /// of the tool and the arm). Off only to see what the checks prevent.
     pub check_plans: bool,
+    /// Skip the solver for steps in which nothing can happen (the robot in free air
+    /// over blocks at rest; `world::TwinWorld::advance`). Off only to compare.
+    pub skip_idle_steps: bool,
 }
 
 impl TwinParams {
@@ -108,6 +111,7 @@ impl Default for TwinParams {
             breakaway_mm: 8.0,
             seal_compliance_mm: 4.0,
             check_plans: true,
+            skip_idle_steps: true,
         }
     }
 }
@@ -231,6 +235,10 @@ pub struct TrialReport {
     pub notes: Vec<String>,
     pub blocks: Vec<BlockOutcome>,
     pub sim_seconds: f64,
+    /// Physics steps of the trial, and how many of them were skipped (the robot in
+    /// free air over blocks at rest; `world::TwinWorld::advance`).
+    pub steps: u64,
+    pub steps_skipped: u64,
     pub wall_seconds: f64,
 }
 

@@ -398,7 +398,7 @@ impl<'a> Trial<'a> {
 
     /// One physics step, then the vacuum's breakaway.
     fn step_world(&mut self) {
-        self.world.step();
+        self.world.advance();
         self.breakaway();
     }
 
@@ -793,6 +793,7 @@ pub fn run_trial(
         .map(|(r, c)| Pose::new(r, c))
         .collect();
     let mut world = TwinWorld::new(w, &physics);
+    world.skip_idle_steps = params.skip_idle_steps;
     let mut rng = trial_rng(seed, k);
     let floor = w.tray_floor_z();
     let plate_top = w.tilt_plate.top_z_mm / MM_PER_M;
@@ -991,6 +992,7 @@ impl Trial<'_> {
             self.report.failure = Some(why);
         }
         self.report.sim_seconds = self.world.time;
+        (self.report.steps_skipped, self.report.steps) = self.world.step_counts();
         self.report.wall_seconds = t0.elapsed().as_secs_f64();
         self.report
     }

@@ -14,6 +14,14 @@
 //! Coulomb, because the simplified model lets lying cylinders roll faster and
 //! faster. rapier has no spinning or rolling friction; the twin damps the blocks'
 //! rotation instead ([`ROLLING_DAMPING`]).
+//!
+//! Most of a trial is the robot carrying a block through free air over blocks at
+//! rest. [`TwinWorld::advance`] skips the solver for such a step: when every block
+//! has been at rest for [`QUIET_STEPS`] and no robot part, nor the held block, comes
+//! within [`SKIP_CLEARANCE_M`] of another block (or the held block of a fixture), the
+//! robot moves to where the step would put it, the held block rigidly with it, and
+//! nothing else changes, which is what the solver would compute up to creep. The
+//! first step near anything, or after anything moved, is simulated again.
 
 use blox_core::Shape;
 use blox_robot::collision::{ShapeKind, Solid, bracket_solids, robot_parts};
@@ -165,8 +173,39 @@ fn block_collider(
         .friction_combine_rule(CoefficientCombineRule::Multiply)
 }
 
+/// Steps in a row every block must have been at rest (below [`REST_SPEED_M_S`])
+/// before a step may be skipped (0.1 s at 240 Hz, what `settle` waits for).
+pub const QUIET_STEPS: u32 = 24;
+/// A block moving slower than this (m/s, and 0.05 m times its spin) is at rest.
+pub const REST_SPEED_M_S: f64 = 2e-3;
+/// How far (m) the moving robot and its block keep from everything else (their
+/// bounding boxes, loosened by this) for a step to be skipped: more than a step at
+/// the carry speed (1.7 mm), so the first simulated step near a block starts with a
+/// gap no step closes (rapier's speculative contacts push only then).
+pub const SKIP_CLEARANCE_M: f64 = 0.005;
+
+/// Boxes of the blocks (all but the held one) and of the fixtures.
+struct Still {
+    blocks: Vec<Aabb>,
+    fixtures: Vec<Aabb>,
+}
+
 pub struct TwinWorld {
     world: PhysicsWorld,
+    /// The table, the tray, the bracket and the plate (a held block meets them).
+    fixtures: Vec<ColliderHandle>,
+    /// Simulated steps in a row in which every block but the held one was at rest,
+    /// and every block.
+    quiet: u32,
+    quiet_all: u32,
+    /// Bounding boxes of what stands still while steps are skipped (`None`: to be
+    /// computed, after anything moved).
+    still: Option<Still>,
+    /// Steps skipped so far (see [`advance`](Self::advance)), and whether the last was.
+    skipped: u64,
+    last_skipped: bool,
+    /// Whether [`advance`](Self::advance) may skip steps at all.
+    pub skip_idle_steps: bool,
     pub blocks: Vec<TwinBlock>,
     plate: RigidBodyHandle,
     plate_rest: Pose,
@@ -197,17 +236,20 @@ impl TwinWorld {
         let fixed_friction = physics.ground_friction as f32;
         // Table: a thick slab under z = table top.
         let table_z = (w.table_z_mm / MM_PER_M) as f32;
+        let mut fixtures = Vec::new();
         let table = world.insert_body(RigidBodyBuilder::fixed().translation(Vector::new(
             0.4,
             0.0,
             table_z - 0.5,
         )));
-        world.insert_collider(
-            ColliderBuilder::cuboid(2.0, 2.0, 0.5)
-                .friction(fixed_friction)
-                .friction_combine_rule(CoefficientCombineRule::Multiply)
-                .collision_groups(fixture_groups()),
-            Some(table),
+        fixtures.push(
+            world.insert_collider(
+                ColliderBuilder::cuboid(2.0, 2.0, 0.5)
+                    .friction(fixed_friction)
+                    .friction_combine_rule(CoefficientCombineRule::Multiply)
+                    .collision_groups(fixture_groups()),
+                Some(table),
+            ),
         );
         // Tray floor and walls, and the bracket: fixed cuboids from the collision model.
         let mut fixed: Vec<Solid> = blox_robot::collision::fixtures(w)
@@ -220,12 +262,14 @@ impl TwinWorld {
                 continue;
             };
             let b = world.insert_body(RigidBodyBuilder::fixed().pose(to_rp(&s.pose)));
-            world.insert_collider(
-                ColliderBuilder::cuboid(half.x as f32, half.y as f32, half.z as f32)
-                    .friction(fixed_friction)
-                    .friction_combine_rule(CoefficientCombineRule::Multiply)
-                    .collision_groups(fixture_groups()),
-                Some(b),
+            fixtures.push(
+                world.insert_collider(
+                    ColliderBuilder::cuboid(half.x as f32, half.y as f32, half.z as f32)
+                        .friction(fixed_friction)
+                        .friction_combine_rule(CoefficientCombineRule::Multiply)
+                        .collision_groups(fixture_groups()),
+                    Some(b),
+                ),
             );
         }
         // The tilt plate: kinematic, so it can be tipped along a prescribed motion.
@@ -240,22 +284,31 @@ impl TwinWorld {
                 .pose(to_rp(&plate_rest))
                 .can_sleep(false),
         );
-        world.insert_collider(
-            ColliderBuilder::cuboid(
-                (p.size_mm[0] / 2e3) as f32,
-                (p.size_mm[1] / 2e3) as f32,
-                (p.thickness_mm / 2e3) as f32,
-            )
-            .friction(PLATE_FRICTION)
-            .friction_combine_rule(CoefficientCombineRule::Multiply)
-            .collision_groups(fixture_groups()),
-            Some(plate),
+        fixtures.push(
+            world.insert_collider(
+                ColliderBuilder::cuboid(
+                    (p.size_mm[0] / 2e3) as f32,
+                    (p.size_mm[1] / 2e3) as f32,
+                    (p.thickness_mm / 2e3) as f32,
+                )
+                .friction(PLATE_FRICTION)
+                .friction_combine_rule(CoefficientCombineRule::Multiply)
+                .collision_groups(fixture_groups()),
+                Some(plate),
+            ),
         );
         let tool = world.insert_body(RigidBodyBuilder::kinematic_position_based().can_sleep(false));
         let robot = add_robot(&mut world, tool, w);
         let mut t = TwinWorld {
             dt: physics.dt,
             world,
+            fixtures,
+            quiet: 0,
+            quiet_all: 0,
+            still: None,
+            skipped: 0,
+            last_skipped: false,
+            skip_idle_steps: true,
             blocks: Vec::new(),
             plate,
             plate_rest,
@@ -300,6 +353,7 @@ impl TwinWorld {
                 .collision_groups(block_groups(false)),
             Some(body),
         );
+        self.disturbed();
         self.blocks.push(TwinBlock {
             type_name: type_name.to_owned(),
             shape,
@@ -348,6 +402,7 @@ impl TwinWorld {
         b.set_position(to_rp(pose), true);
         b.set_linvel(Vector::ZERO, true);
         b.set_angvel(Vector::ZERO, true);
+        self.disturbed();
     }
 
     /// Linear (m/s) and angular (rad/s) speed of block `i`.
@@ -367,16 +422,169 @@ impl TwinWorld {
             .fold(0.0, f64::max)
     }
 
+    /// Something moved other than by a simulated step: no skipping until the world
+    /// has been at rest again for [`QUIET_STEPS`].
+    fn disturbed(&mut self) {
+        self.quiet = 0;
+        self.quiet_all = 0;
+        self.still = None;
+    }
+
+    /// One simulated step.
     pub fn step(&mut self) {
         self.world.step();
         self.time += self.dt;
         self.rolling_resistance();
         self.steps += 1;
+        self.last_skipped = false;
         if self.steps.is_multiple_of(8) {
             self.update_shapes();
         }
         self.restore_robot_contacts();
         self.record_touches();
+        let held = self.held();
+        let at_rest = |b: &TwinBlock| {
+            let body = &self.world.bodies[b.body];
+            (body.linvel().length() as f64).max(body.angvel().length() as f64 * 0.05)
+                < REST_SPEED_M_S
+        };
+        let others = (self.blocks.iter().enumerate()).all(|(i, b)| Some(i) == held || at_rest(b));
+        let all = others && held.is_none_or(|h| at_rest(&self.blocks[h]));
+        self.quiet = if others { self.quiet + 1 } else { 0 };
+        self.quiet_all = if all { self.quiet_all + 1 } else { 0 };
+        self.still = None;
+    }
+
+    /// One step of the robot's motion (after [`move_robot`](Self::move_robot)):
+    /// simulated, or skipped when nothing can happen in it (see the module doc).
+    pub fn advance(&mut self) {
+        if !self.skip_idle_steps {
+            self.step();
+        } else if self.quiet_all >= QUIET_STEPS && self.robot_is_still() {
+            // Everything at rest, the held block too, and the robot holds still:
+            // the world stays as it is (the contacts with it).
+            self.time += self.dt;
+            self.steps += 1;
+            self.skipped += 1;
+        } else if self.quiet >= QUIET_STEPS && self.robot_is_clear() {
+            self.skip_step();
+        } else {
+            self.step();
+        }
+    }
+
+    /// Steps skipped so far by [`advance`](Self::advance), and all steps.
+    pub fn step_counts(&self) -> (u64, u64) {
+        (self.skipped, self.steps)
+    }
+
+    /// Whether the robot's parts and the held block, where this step puts them, keep
+    /// [`SKIP_CLEARANCE_M`] from every other block (and the held block from the
+    /// fixtures), by bounding boxes.
+    fn robot_is_clear(&mut self) -> bool {
+        let margin = SKIP_CLEARANCE_M as f32;
+        let held = self.held();
+        let (bodies, colliders) = (&self.world.bodies, &self.world.colliders);
+        // A collider's box with its body at `at`.
+        let aabb_at = |c: ColliderHandle, at: &rapier3d::math::Pose| {
+            let col = &colliders[c];
+            let local = col
+                .position_wrt_parent()
+                .copied()
+                .unwrap_or(rapier3d::math::Pose::IDENTITY);
+            col.shape().compute_aabb(&(*at * local))
+        };
+        let aabb_now = |c: ColliderHandle| {
+            let body = colliders[c].parent().expect("attached");
+            aabb_at(c, bodies[body].position())
+        };
+        // What stands still while steps are skipped: boxed once.
+        let still = self.still.get_or_insert_with(|| Still {
+            blocks: (self.blocks.iter().enumerate())
+                .filter(|(i, _)| Some(*i) != held)
+                .map(|(_, b)| aabb_now(b.collider))
+                .collect(),
+            fixtures: self.fixtures.iter().map(|&f| aabb_now(f)).collect(),
+        });
+        let hits = |b: &Aabb, of: &[Aabb]| of.iter().any(|o| o.intersects(b));
+        for part in &self.robot {
+            let body = part.link.unwrap_or(self.tool);
+            let b = aabb_at(part.collider, bodies[body].next_position()).loosened(margin);
+            if hits(&b, &still.blocks) {
+                return false;
+            }
+        }
+        if let Some((i, h)) = self.suction {
+            let frame = self
+                .world
+                .impulse_joints
+                .get(h)
+                .expect("joint")
+                .data
+                .local_frame1;
+            let at = *bodies[self.tool].next_position() * frame;
+            let b = aabb_at(self.blocks[i].collider, &at).loosened(margin);
+            if hits(&b, &still.blocks) || hits(&b, &still.fixtures) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Whether no part of the robot moves in this step.
+    fn robot_is_still(&self) -> bool {
+        let links = self.robot.iter().filter_map(|p| p.link);
+        std::iter::once(self.tool).chain(links).all(|h| {
+            let b = &self.world.bodies[h];
+            b.position() == b.next_position()
+        })
+    }
+
+    /// The step [`advance`](Self::advance) skips: the robot's bodies go where they
+    /// were driven, the held block with the tool (moving as it does), time passes.
+    fn skip_step(&mut self) {
+        let dt = self.dt as f32;
+        let tool_next = *self.world.bodies[self.tool].next_position();
+        if let Some((i, h)) = self.suction {
+            let frame = self
+                .world
+                .impulse_joints
+                .get(h)
+                .expect("joint")
+                .data
+                .local_frame1;
+            let to = tool_next * frame;
+            let body = &mut self.world.bodies[self.blocks[i].body];
+            let from = *body.position();
+            body.set_position(to, false);
+            body.set_linvel((to.translation - from.translation) / dt, false);
+            body.set_angvel(
+                (to.rotation * from.rotation.inverse()).to_scaled_axis() / dt,
+                false,
+            );
+        }
+        for k in 0..=self.robot.len() {
+            let body = match k {
+                0 => self.tool,
+                _ => match self.robot[k - 1].link {
+                    Some(b) => b,
+                    None => continue,
+                },
+            };
+            let b = &mut self.world.bodies[body];
+            let next = *b.next_position();
+            b.set_position(next, false);
+        }
+        // Clear of every block by the margin: the cup is clear of those it let go of.
+        for i in std::mem::take(&mut self.let_go) {
+            if self.held() != Some(i) {
+                self.set_robot_passes(i, false);
+            }
+        }
+        self.time += self.dt;
+        self.steps += 1;
+        self.skipped += 1;
+        self.last_skipped = true;
     }
 
     /// The robot begins a new activity (a step of the plan): touches from now on are
@@ -504,6 +712,10 @@ impl TwinWorld {
     /// Contacts of robot parts with blocks in the last step: (part, block, force N).
     pub fn robot_contacts(&self) -> Vec<(usize, usize, f64)> {
         let mut out = Vec::new();
+        if self.last_skipped {
+            // Clear of every block (the contact pairs are the last simulated step's).
+            return out;
+        }
         for (k, part) in self.robot.iter().enumerate() {
             for pair in self.world.contact_pairs_with(part.collider) {
                 let impulse = pair.total_impulse_magnitude() as f64;
@@ -569,6 +781,7 @@ impl TwinWorld {
 
     /// Puts the plate at `angle` (rad) about its hinge (positive tips it toward the tray).
     pub fn set_plate_angle(&mut self, w: &Workcell, angle: f64) {
+        self.disturbed();
         let p = &w.tilt_plate;
         let hinge = DVec3::from_array(p.hinge_point_mm) / MM_PER_M;
         let axis = DVec3::from_array(p.hinge_axis).normalize();
@@ -603,6 +816,7 @@ impl TwinWorld {
     /// Fixes block `i` to the tool where it is now (the vacuum seals).
     pub fn grip(&mut self, i: usize) {
         self.release();
+        self.disturbed();
         let tool = self.tool_pose();
         let rel = tool.inverse() * self.pose(i);
         let joint = FixedJointBuilder::new()
@@ -619,6 +833,7 @@ impl TwinWorld {
     /// The vacuum goes off.
     pub fn release(&mut self) {
         if let Some((i, h)) = self.suction.take() {
+            self.disturbed();
             self.world.remove_impulse_joint(h);
             self.let_go_of(i);
         }
@@ -640,6 +855,10 @@ impl TwinWorld {
 
     /// Contact force (N) on block `i` from everything it touches, last step.
     pub fn contact_force(&self, i: usize) -> f64 {
+        if self.last_skipped && self.held() == Some(i) {
+            // Clear of everything (the contact pairs are the last simulated step's).
+            return 0.0;
+        }
         let c = self.blocks[i].collider;
         let impulse: f64 = self
             .world
@@ -899,6 +1118,88 @@ mod robot_tests {
         assert!(touch.max_force_n > 0.0 && touch.seconds > 0.0);
         assert!(touch.pushed_m > 0.01, "{touch:?}");
         assert!(!touch.in_structure);
+    }
+
+    /// Next to the post, a cube carried 100 mm up, over the post and down on its
+    /// other side, let go 5 mm above the plate: where the cube and the post end,
+    /// and the steps skipped.
+    fn carry_over_the_post(skip: bool) -> (Pose, Pose, (u64, u64)) {
+        let (mut t, post, plate) = post_world();
+        t.skip_idle_steps = skip;
+        let cube = t.add_block(
+            "cube",
+            Shape::Cuboid,
+            DVec3::splat(0.025),
+            &Pose::from_translation(DVec3::new(0.40, 0.0, plate + 0.0125 + 1e-5)),
+            1000.0,
+            0.5,
+            [0.8, 0.2, 0.2],
+        );
+        t.settle(240);
+        let top = t.pose(cube).pos + DVec3::Z * 0.0125;
+        t.place_tool(&Pose::new(tool_down(0.0), top));
+        t.grip(cube);
+        t.run(24);
+        let high = plate + 0.2;
+        let mut path = |from: DVec3, to: DVec3, steps: usize| {
+            for k in 1..=steps {
+                let p = from.lerp(to, k as f64 / steps as f64);
+                t.move_tool(&Pose::new(tool_down(0.0), p));
+                t.advance();
+            }
+        };
+        let (x, y) = (top.x, top.y);
+        path(top, DVec3::new(x, y, high), 240);
+        path(DVec3::new(x, y, high), DVec3::new(x, 0.16, high), 240);
+        path(
+            DVec3::new(x, 0.16, high),
+            DVec3::new(x, 0.16, plate + 0.03),
+            240,
+        );
+        t.release();
+        t.settle(480);
+        let counts = t.step_counts();
+        (t.pose(cube), t.pose(post), counts)
+    }
+
+    #[test]
+    fn skipping_idle_steps_carries_a_block_where_every_step_does() {
+        let (cube, post, (skipped, steps)) = carry_over_the_post(true);
+        let (cube_all, post_all, (none, _)) = carry_over_the_post(false);
+        assert_eq!(none, 0);
+        // Most of the carry is in free air over blocks at rest.
+        assert!(
+            skipped * 2 > steps,
+            "only {skipped} of {steps} steps skipped"
+        );
+        let (d, a) = cube.error_to(&cube_all);
+        assert!(
+            d < 1e-3 && a < 0.02,
+            "the cube ends {:.2} mm, {a:.3} rad apart",
+            d * 1e3
+        );
+        assert!((cube.pos.y - 0.16).abs() < 3e-3, "{cube:?}");
+        let (d, _) = post.error_to(&post_all);
+        assert!(d < 1e-4, "the post moved {:.2} mm more", d * 1e3);
+    }
+
+    #[test]
+    fn a_step_near_a_block_is_simulated_while_skipping() {
+        // The sweep of the test above through the post, by `advance`: the world
+        // has been at rest long enough to skip, and the post is met all the same.
+        let (mut t, i, plate) = post_world();
+        let before = t.pose(i).pos;
+        let at = |x: f64| Pose::new(tool_down(0.0), DVec3::new(x, 0.08, plate + 0.02));
+        t.place_tool(&at(0.28));
+        for k in 0..=240 {
+            t.move_tool(&at(0.28 + 0.2 * k as f64 / 240.0));
+            t.advance();
+        }
+        let (skipped, _) = t.step_counts();
+        assert!(skipped > 0, "the approach in free air was not skipped");
+        let moved = (t.pose(i).pos - before).length();
+        assert!(moved > 0.01, "the post moved only {:.1} mm", moved * 1e3);
+        assert!(t.touches.iter().any(|c| c.block == i));
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //!
 //! "The same results" means: the same set of files; pictures and every other
 //! non-text file byte for byte; JSON files (and `DONE` markers) equal once parsed,
-//! without timings (keys `seconds` and `*_seconds`) and with durations in strings
+//! without timings (keys `seconds`, `*_seconds` and `throughput`) and with durations in strings
 //! ("fit 0.3 s") masked; Markdown equal with durations masked. `batch.json`
 //! describes its own invocation, so an object finished by an earlier run counts as
 //! done there (status `skipped` is read as `done`, the two counts are dropped).
@@ -74,7 +74,7 @@ fn without_timings(v: Value) -> Value {
     match v {
         Value::Object(m) => Value::Object(
             m.into_iter()
-                .filter(|(k, _)| k != "seconds" && !k.ends_with("_seconds"))
+                .filter(|(k, _)| k != "seconds" && !k.ends_with("_seconds") && k != "throughput")
                 .map(|(k, v)| (k, without_timings(v)))
                 .collect(),
         ),

@@ -166,6 +166,9 @@ pub fn run(args: &BatchArgs) -> Result<i32, CliError> {
             summary.wall_seconds,
             args.out.join(Shard::summary_name(shard)).display()
         );
+        if let Some(t) = summary.throughput.as_ref().filter(|t| t.done > 0) {
+            println!("throughput: {}", t.line());
+        }
         for r in summary.rows.iter().filter(|r| r.status == "failed") {
             println!("  failed: {}: {}", r.name, r.error.as_deref().unwrap_or(""));
         }

@@ -195,15 +195,20 @@ fn constructability(a: &ConstructabilityArgs) -> Result<i32, CliError> {
             "mean_table_iii_as_designed": r.mean_table_iii_as_designed,
             "mean_table_iii_redesigned": r.mean_table_iii_redesigned,
             "designs": r.designs.len(), "errors": r.errors,
+            "wall_seconds": r.wall_seconds, "throughput": r.throughput,
         });
         println!("{}", serde_json::to_string_pretty(&v).unwrap());
     } else {
         println!(
-            "{} designs, {} trials each, seed {} ({:.1} s):",
+            "{} designs, {} trials each, seed {} ({:.1} s{}):",
             r.designs.len(),
             r.trials,
             r.seed,
-            r.wall_seconds
+            r.wall_seconds,
+            r.throughput
+                .as_ref()
+                .filter(|t| t.done > 0)
+                .map_or(String::new(), |t| format!("; {}", t.line()))
         );
         if let Some(m) = &r.mean_table_ii {
             println!(
