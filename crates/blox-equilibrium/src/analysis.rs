@@ -480,15 +480,46 @@ impl Setup<'_> {
     /// residual is how far that centre of mass lies past the polygon's nearest edge
     /// line, in sizes of the block resting there (for one block on one contact, the
     /// moment slack of the full program); its upper block is the one reported.
-    /// Used with [`EquilibriumOptions::tilt_check`] (the hybrid verdict); `None`:
-    /// not a determinate stack.
+    ///
+    /// A group that is not such a stack can still have determinate tops: a block on
+    /// one contact with everything resting on it (transitively) on one contact each.
+    /// What rests on such a block reaches the rest of the group through its one
+    /// contact alone, so that contact must hold the top's centre of mass whatever
+    /// the rest does; a top out of balance makes the group unstable, with the same
+    /// residual, without the full program.
+    ///
+    /// Used with [`EquilibriumOptions::tilt_check`] (the hybrid verdict); `None`: not
+    /// a determinate stack, and no determinate top out of balance.
     fn tree_verdict(&self, group: &[usize]) -> Option<GroupVerdict> {
         let cs: Vec<&Contact> = self
             .contacts
             .iter()
             .filter(|c| group.binary_search(&c.upper).is_ok())
             .collect();
-        let tree = support_tree(group, &cs)?;
+        let m = group.len();
+        let position = |i: usize| group.binary_search(&i).ok();
+        // Each member's supporting contacts; who rests on whom.
+        let mut supports: Vec<Vec<&Contact>> = vec![Vec::new(); m];
+        let mut above: Vec<Vec<usize>> = vec![Vec::new(); m];
+        for c in &cs {
+            let u = position(c.upper)?;
+            supports[u].push(c);
+            if let Support::Block(j) = c.lower {
+                let l = position(j)?;
+                // Blocks rest on earlier ones (the drop order): the top-down pass
+                // below relies on it.
+                if l >= u {
+                    return None;
+                }
+                above[l].push(u);
+            }
+        }
+        // Determinate: on one contact, and so is everything resting on it.
+        let mut determinate = vec![false; m];
+        for k in (0..m).rev() {
+            determinate[k] = supports[k].len() == 1 && above[k].iter().all(|&u| determinate[u]);
+        }
+        let tree = determinate.iter().all(|&d| d);
         let mut load: Vec<(f64, [f64; 2])> = group
             .iter()
             .map(|&i| {
@@ -498,30 +529,40 @@ impl Setup<'_> {
             .collect();
         let mut unbalanced = Vec::new();
         let mut residual = 0.0f64;
-        for (k, c) in tree.iter().enumerate().rev() {
-            let (w, m) = load[k];
-            let p = [m[0] / w, m[1] / w];
-            let out = outside_distance(&c.polygon, p)?;
-            if out > 0.0 {
-                let i = group[k];
-                let r = out / self.bodies[i].size;
-                residual = residual.max(r);
-                if r > self.opts.tolerance {
-                    let (cx, cy) = centroid(&c.polygon);
-                    unbalanced.push(Unbalanced {
-                        index: i,
-                        name: self.blocks[i].name.clone(),
-                        residual: r,
-                        direction: Some(Direction::of_vector(p[0] - cx, p[1] - cy)),
-                    });
+        for k in (0..m).rev().filter(|&k| determinate[k]) {
+            let c = supports[k][0];
+            let (w, mo) = load[k];
+            let p = [mo[0] / w, mo[1] / w];
+            match outside_distance(&c.polygon, p) {
+                Some(out) if out > 0.0 => {
+                    let i = group[k];
+                    let r = out / self.bodies[i].size;
+                    residual = residual.max(r);
+                    if r > self.opts.tolerance {
+                        let (cx, cy) = centroid(&c.polygon);
+                        unbalanced.push(Unbalanced {
+                            index: i,
+                            name: self.blocks[i].name.clone(),
+                            residual: r,
+                            direction: Some(Direction::of_vector(p[0] - cx, p[1] - cy)),
+                        });
+                    }
                 }
+                Some(_) => {}
+                // A degenerate contact: a stack's verdict is unknown; a top's load
+                // still goes through it.
+                None if tree => return None,
+                None => {}
             }
             if let Support::Block(j) = c.lower {
-                let l = group.binary_search(&j).ok()?;
+                let l = position(j)?;
                 load[l].0 += w;
-                load[l].1[0] += m[0];
-                load[l].1[1] += m[1];
+                load[l].1[0] += mo[0];
+                load[l].1[1] += mo[1];
             }
+        }
+        if !tree && unbalanced.is_empty() {
+            return None;
         }
         Some(GroupVerdict {
             status: SolveStatus::Solved,
@@ -709,30 +750,14 @@ impl Setup<'_> {
                 |(coulomb, unlimited), &i| {
                     let b = group.binary_search(&i).expect("a member of the group");
                     let mut worst = SolveStatus::Solved;
-                    // lambda along `d`, and the status for the report: "infeasible" is
-                    // an answer here (not even zero load is carried: lambda 0).
                     let mut lambda = |d: &Direction, f: Friction| {
-                        let load = Load { body: b, dir: d.xy };
                         let solver = match f {
-                            Friction::Coulomb => coulomb.as_mut(),
-                            Friction::Unlimited => unlimited.as_mut(),
+                            Friction::Coulomb => &mut *coulomb,
+                            Friction::Unlimited => &mut *unlimited,
                         };
-                        let s = match solver {
-                            Ok(solver) => solver.solve(load),
-                            Err(failed) => Solved {
-                                status: failed.status,
-                                x: Vec::new(),
-                            },
-                        };
-                        let v = match s.status {
-                            st if st.ok() => {
-                                Some(s.x[model.n_force()].clamp(0.0, o.max_load_factor))
-                            }
-                            SolveStatus::Infeasible => Some(0.0),
-                            _ => None,
-                        };
-                        if s.status != SolveStatus::Infeasible {
-                            worst = worst_of(worst, s.status);
+                        let (v, status) = load_factor(solver, &model, o.max_load_factor, b, d);
+                        if status != SolveStatus::Infeasible {
+                            worst = worst_of(worst, status);
                         }
                         v
                     };
@@ -785,6 +810,36 @@ impl Setup<'_> {
         (per.into_iter().map(|p| p.0).collect(), calls)
     }
 
+    /// Whether block `index` (a member of `group`, in equilibrium) has a margin of
+    /// at least `at_least`: [`Setup::margins_for`]'s margin, the directions solved
+    /// in the same order and the search stopped once the least so far is below
+    /// `at_least` (it only falls), without the limit mode (no unlimited-friction
+    /// program).
+    fn margin_reaches(&self, group: &[usize], index: usize, at_least: f64) -> bool {
+        let model = self.model(group);
+        let o = self.opts;
+        let b = group.binary_search(&index).expect("a member of the group");
+        let mut coulomb =
+            MarginSolver::new(&model, Friction::Coulomb, o.max_load_factor, o.max_iter);
+        let mut least: Option<f64> = None;
+        for k in 0..o.directions {
+            let d = Direction::of_index(k, o.directions);
+            let Some(v) = load_factor(&mut coulomb, &model, o.max_load_factor, b, &d).0 else {
+                // A failed direction leaves the margin unknown.
+                return false;
+            };
+            // The least lambda as `margins_for` folds it (ties to the first).
+            least = match least {
+                Some(a) if a <= v + 1e-9 => Some(a),
+                _ => Some(v),
+            };
+            if least.is_some_and(|l| l < at_least) {
+                return false;
+            }
+        }
+        least.is_some_and(|l| l >= at_least)
+    }
+
     /// Margins of a group that is not in equilibrium: zero for its unbalanced
     /// blocks, none for the others.
     fn unbalanced_margins(&self, group: &[usize], v: &GroupVerdict) -> Vec<BlockMargin> {
@@ -829,6 +884,32 @@ impl Setup<'_> {
 }
 
 /// Orders statuses from good to bad and returns the worse.
+/// lambda of a margin program along `d` for body `b` (local index), clamped to
+/// `cap`, and the solver's status: "infeasible" is an answer here (not even zero
+/// load is carried: lambda 0); `None` when the solver failed.
+fn load_factor(
+    solver: &mut Result<MarginSolver, Solved>,
+    model: &Model,
+    cap: f64,
+    b: usize,
+    d: &Direction,
+) -> (Option<f64>, SolveStatus) {
+    let load = Load { body: b, dir: d.xy };
+    let s = match solver.as_mut() {
+        Ok(solver) => solver.solve(load),
+        Err(failed) => Solved {
+            status: failed.status,
+            x: Vec::new(),
+        },
+    };
+    let v = match s.status {
+        st if st.ok() => Some(s.x[model.n_force()].clamp(0.0, cap)),
+        SolveStatus::Infeasible => Some(0.0),
+        _ => None,
+    };
+    (v, s.status)
+}
+
 fn worst_of(a: SolveStatus, b: SolveStatus) -> SolveStatus {
     let rank = |s: SolveStatus| match s {
         SolveStatus::Solved => 0,
@@ -1318,6 +1399,41 @@ pub fn block_margin(
         .into_iter()
         .find(|m| m.index == index)
         .expect("the block is in its group"))
+}
+
+/// Whether [`block_margin`]'s `margin` is at least `at_least` (> 0): the same
+/// answer (false when the margin is unknown or the block is not in equilibrium),
+/// with the search stopped at the first direction that settles it. Phase II's
+/// "margin >= 0.2" test of every good sample.
+pub fn block_margin_reaches(
+    blocks: &[Block],
+    index: usize,
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+    at_least: f64,
+) -> Result<bool, EquilibriumError> {
+    if index >= blocks.len() {
+        return Err(EquilibriumError {
+            problems: vec![format!(
+                "block index {index} is past the end ({} blocks)",
+                blocks.len()
+            )],
+        });
+    }
+    let s = setup(blocks, physics, opts)?;
+    let group = groups(blocks.len(), &s.contacts)
+        .into_iter()
+        .find(|g| g.contains(&index))
+        .expect("every block is in a group");
+    let (v, _) = s.verdict(&group);
+    Ok(match v.residual {
+        // Unknown, or not in equilibrium: margin none, or zero.
+        None => false,
+        Some(r) if r > opts.tolerance => {
+            at_least <= 0.0 && v.unbalanced.iter().any(|u| u.index == index)
+        }
+        Some(_) => s.margin_reaches(&group, index, at_least),
+    })
 }
 
 fn margin_of_one(s: &Setup<'_>, group: &[usize], index: usize) -> BlockMargin {

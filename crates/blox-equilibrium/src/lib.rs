@@ -65,7 +65,7 @@ pub mod weakspots;
 pub use analysis::{
     BlockMargin, BlockSummary, ContactSummary, Direction, EquilibriumError, EquilibriumOptions,
     EquilibriumReport, LimitMode, MarginScope, PrefixEquilibrium, Unbalanced, Verdict,
-    block_margin, check_equilibrium, check_whole, optimiser_free_verdict,
+    block_margin, block_margin_reaches, check_equilibrium, check_whole, optimiser_free_verdict,
 };
 pub use contact::{Contact, Support, contacts};
 pub use feedback::{FEEDBACK_MARGIN, margin_feedback, margin_feedback_with};

@@ -8,7 +8,7 @@
 use blox_core::Design;
 use blox_equilibrium::{
     EquilibriumOptions, LimitMode, MarginScope, SolveStatus, Verdict, block_margin,
-    check_equilibrium, margin_feedback,
+    block_margin_reaches, check_equilibrium, margin_feedback,
 };
 use blox_sim::{PhysicsParams, drop_design};
 
@@ -378,5 +378,84 @@ fn the_weak_spot_map_colours_blocks_on_its_scale() {
     assert_eq!(
         ticks[ticks.len() - 1].0,
         blox_equilibrium::weakspots::SCALE_TOP
+    );
+}
+
+/// A block hanging off the end of a lintel that rests on two pillars: the group is
+/// not a determinate stack (the lintel has two supports), but the overhanging
+/// block rests on one contact with nothing on it, so the hybrid's analysis (with
+/// the tilt test) rejects the group by that block's own overhang, without a
+/// program, and agrees with the full program.
+#[test]
+fn a_determinate_top_out_of_balance_decides_a_group_without_a_program() {
+    let d = design(
+        &[
+            cuboid("left", [25.0, 25.0, 50.0], -30.0, 0.0, 0.0),
+            cuboid("right", [25.0, 25.0, 50.0], 30.0, 0.0, 0.0),
+            cuboid("lintel", [100.0, 25.0, 25.0], 0.0, 0.0, 0.0),
+            // Centre 5 mm past the lintel's end at x = 50: 0.4 of its half size.
+            cuboid("hanging", [25.0, 25.0, 25.0], 55.0, 0.0, 0.0),
+        ]
+        .join(","),
+    );
+    let physics = PhysicsParams::default();
+    let hybrid = EquilibriumOptions {
+        tilt_check: Some(0.1),
+        ..EquilibriumOptions::default()
+    };
+    let fast = check_equilibrium(&d.blocks, &physics, &hybrid).unwrap();
+    let full = check_equilibrium(&d.blocks, &physics, &EquilibriumOptions::default()).unwrap();
+    let last = |r: &blox_equilibrium::EquilibriumReport| r.prefixes[3].clone();
+    assert_eq!(last(&fast).verdict, Verdict::Unstable);
+    assert_eq!(last(&full).verdict, Verdict::Unstable);
+    assert_eq!(fast.programs, 0, "decided without a program");
+    assert!(full.programs > 0);
+    // The residual is the overhang in sizes of the block: 5 mm / 12.5 mm.
+    let r = last(&fast).residual.unwrap();
+    assert!((r - 0.4).abs() < 1e-6, "{r}");
+    assert_eq!(last(&fast).unbalanced.len(), 1);
+    assert_eq!(last(&fast).unbalanced[0].index, 3);
+    // The prefix before it stands either way.
+    assert_eq!(fast.prefixes[2].verdict, Verdict::Stable);
+}
+
+/// `block_margin_reaches` answers "margin >= t" exactly as `block_margin` does, for
+/// every block of every fixture design and thresholds around Phase II's 0.2.
+#[test]
+fn block_margin_reaches_equals_the_margin_compared() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures");
+    let physics = PhysicsParams::default();
+    let opts = EquilibriumOptions::default();
+    let mut files: Vec<std::path::PathBuf> = ["stability", "handmade"]
+        .iter()
+        .flat_map(|set| std::fs::read_dir(root.join(set)).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap() != "labels.json")
+        .collect();
+    files.sort();
+    let (mut compared, mut reached) = (0, 0);
+    for path in &files {
+        let mut d = Design::from_file(path).unwrap();
+        drop_design(&mut d);
+        for i in 0..d.blocks.len() {
+            let margin = block_margin(&d.blocks, i, &physics, &opts).unwrap().margin;
+            for t in [0.05, 0.1, 0.2, 0.3] {
+                let fast = block_margin_reaches(&d.blocks, i, &physics, &opts, t).unwrap();
+                assert_eq!(
+                    fast,
+                    margin.is_some_and(|m| m >= t),
+                    "{} block {i} threshold {t}: margin {margin:?}",
+                    path.display()
+                );
+                compared += 1;
+                reached += fast as usize;
+            }
+        }
+    }
+    assert!(compared > 2000, "{compared}");
+    // Both answers occur.
+    assert!(
+        reached > 200 && reached < compared - 200,
+        "{reached} of {compared}"
     );
 }

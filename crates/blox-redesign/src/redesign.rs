@@ -1046,30 +1046,51 @@ fn sample_weights(
         return (equal, true);
     }
     let opts = blox_equilibrium::EquilibriumOptions::default();
-    let margins: Vec<f64> = good
-        .par_iter()
-        .map(|p| {
-            let mut s = b.clone();
-            s.position.x = p[0];
-            s.position.y = p[1];
-            s.position.z = Some(land(fixed, &s).z);
-            let mut blocks = fixed.to_vec();
-            blocks.push(s);
-            blox_equilibrium::block_margin(&blocks, fixed.len(), physics, &opts)
-                .ok()
-                .and_then(|m| m.margin)
-                .unwrap_or(0.0)
-        })
-        .collect();
-    let mut w: Vec<f64> = if weighted {
-        margins.clone()
-    } else {
-        equal.clone()
+    let with_sample = |p: &[f64; 2]| {
+        let mut s = b.clone();
+        s.position.x = p[0];
+        s.position.y = p[1];
+        s.position.z = Some(land(fixed, &s).z);
+        let mut blocks = fixed.to_vec();
+        blocks.push(s);
+        blocks
     };
-    let reached = min_margin <= 0.0 || margins.iter().any(|&m| m >= min_margin);
+    // Equal weights need only "margin >= min_margin" of each sample: a search that
+    // stops at the first direction below it, the same answer for less.
+    let (margins, holds): (Vec<f64>, Vec<bool>) = if weighted {
+        let margins: Vec<f64> = good
+            .par_iter()
+            .map(|p| {
+                blox_equilibrium::block_margin(&with_sample(p), fixed.len(), physics, &opts)
+                    .ok()
+                    .and_then(|m| m.margin)
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        let holds = margins.iter().map(|&m| m >= min_margin).collect();
+        (margins, holds)
+    } else {
+        let holds = good
+            .par_iter()
+            .map(|p| {
+                let blocks = with_sample(p);
+                blox_equilibrium::block_margin_reaches(
+                    &blocks,
+                    fixed.len(),
+                    physics,
+                    &opts,
+                    min_margin,
+                )
+                .unwrap_or(false)
+            })
+            .collect();
+        (Vec::new(), holds)
+    };
+    let mut w: Vec<f64> = if weighted { margins } else { equal.clone() };
+    let reached = min_margin <= 0.0 || holds.iter().any(|&h| h);
     if min_margin > 0.0 && reached {
-        for (wk, &m) in w.iter_mut().zip(&margins) {
-            if m < min_margin {
+        for (wk, &h) in w.iter_mut().zip(&holds) {
+            if !h {
                 *wk = 0.0;
                 counts.below_min_margin += 1;
             }
