@@ -1,7 +1,8 @@
 //! Plain data shared by every phase of bloxnet: block sets, designs, inventory
 //! matching and the input errors they produce, the benchmark's object list
 //! ([`objects`]), the seeded randomness every phase draws from ([`rng`]) and the
-//! whole-file writes every result goes through ([`atomic`]).
+//! whole-file writes every result goes through ([`atomic`]); [`fixtures`] picks
+//! designs of the repository's labelled sets for benches and examples.
 //!
 //! Everything here is in millimetres and degrees, exactly as people and VLMs write
 //! it; the simulator converts to SI at its own boundary. Nothing here does I/O
@@ -11,6 +12,7 @@ pub mod atomic;
 pub mod blockset;
 pub mod design;
 pub mod error;
+pub mod fixtures;
 pub mod inventory;
 pub mod json;
 pub mod objects;

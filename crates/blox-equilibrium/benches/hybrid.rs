@@ -8,28 +8,18 @@
 //! `cargo bench -p blox-equilibrium --bench hybrid`
 
 use blox_core::Design;
+use blox_core::fixtures::labelled_designs;
 use blox_equilibrium::check_stability;
 use blox_sim::{PhysicsParams, check_prefixes, drop_design};
 use criterion::{Criterion, criterion_group, criterion_main};
-use serde_json::Value;
 use std::path::PathBuf;
 
 fn designs() -> Vec<Design> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures");
     let mut out = Vec::new();
     for set in ["stability", "handmade"] {
-        let text = std::fs::read_to_string(root.join(set).join("labels.json")).unwrap();
-        let labels: Value = serde_json::from_str(&text).unwrap();
-        let mut names: Vec<&String> = labels
-            .as_object()
-            .unwrap()
-            .iter()
-            .filter(|(_, l)| l["prefix_stable"].as_array().unwrap().len() >= 9)
-            .map(|(k, _)| k)
-            .collect();
-        names.sort();
-        for n in names {
-            let mut d = Design::from_file(&root.join(set).join(n)).unwrap();
+        for path in labelled_designs(&root.join(set), 9).unwrap() {
+            let mut d = Design::from_file(&path).unwrap();
             drop_design(&mut d);
             out.push(d);
         }

@@ -6,9 +6,9 @@
 //! run. `cargo run --release -p blox-redesign --example fixture_times [-- ROUNDS]`
 
 use blox_core::Design;
+use blox_core::fixtures::labelled_designs;
 use blox_redesign::{ProbeMode, RedesignParams, redesign};
 use blox_sim::PhysicsParams;
-use serde_json::Value;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -17,19 +17,10 @@ fn main() {
         .nth(1)
         .map_or(1, |a| a.parse().expect("ROUNDS"));
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/stability");
-    let labels: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
-    let mut files: Vec<&String> = labels
-        .as_object()
-        .unwrap()
-        .iter()
-        .filter(|(_, l)| l["prefix_stable"].as_array().unwrap().len() >= 9)
-        .map(|(k, _)| k)
-        .collect();
-    files.sort();
+    let mut files = labelled_designs(&dir, 9).unwrap();
     // FILTER=substring: only the designs whose name contains it.
     if let Ok(f) = std::env::var("FILTER") {
-        files.retain(|n| n.contains(&f));
+        files.retain(|p| p.file_name().unwrap().to_string_lossy().contains(&f));
     }
     let physics = PhysicsParams::default();
     let default = RedesignParams {
@@ -45,8 +36,9 @@ fn main() {
         "design", "blocks", "hybrid s", "settle s", "ratio"
     );
     let mut worst: f64 = 0.0;
-    for f in files {
-        let d = Design::from_file(&dir.join(f)).unwrap();
+    for path in files {
+        let f = path.file_name().unwrap().to_string_lossy();
+        let d = Design::from_file(&path).unwrap();
         let time = |p: &RedesignParams| {
             let mut best = f64::INFINITY;
             let mut out = None;
