@@ -811,33 +811,61 @@ impl Setup<'_> {
     }
 
     /// Whether block `index` (a member of `group`, in equilibrium) has a margin of
-    /// at least `at_least`: [`Setup::margins_for`]'s margin, the directions solved
-    /// in the same order and the search stopped once the least so far is below
-    /// `at_least` (it only falls), without the limit mode (no unlimited-friction
-    /// program).
+    /// at least `at_least`: the answer of [`Setup::margins_for`]'s margin, without
+    /// the limit mode (no unlimited-friction program) and stopped at the first
+    /// direction that carries clearly less. The direction the block leans towards
+    /// over its supports goes first (usually its weakest), the others in order.
     fn margin_reaches(&self, group: &[usize], index: usize, at_least: f64) -> bool {
         let model = self.model(group);
         let o = self.opts;
         let b = group.binary_search(&index).expect("a member of the group");
         let mut coulomb =
             MarginSolver::new(&model, Friction::Coulomb, o.max_load_factor, o.max_iter);
-        let mut least: Option<f64> = None;
-        for k in 0..o.directions {
+        let first = self.lean_direction(index);
+        let order = first
+            .into_iter()
+            .chain((0..o.directions).filter(|&k| Some(k) != first));
+        let mut by = vec![0.0; o.directions as usize];
+        for k in order {
             let d = Direction::of_index(k, o.directions);
             let Some(v) = load_factor(&mut coulomb, &model, o.max_load_factor, b, &d).0 else {
                 // A failed direction leaves the margin unknown.
                 return false;
             };
-            // The least lambda as `margins_for` folds it (ties to the first).
-            least = match least {
-                Some(a) if a <= v + 1e-9 => Some(a),
-                _ => Some(v),
-            };
-            if least.is_some_and(|l| l < at_least) {
+            // `margins_for` takes the least lambda with ties (1e-9) to the first
+            // direction: never more than 1e-9 above the least, so this settles it.
+            if v < at_least - 1e-9 {
                 return false;
             }
+            by[k as usize] = v;
         }
-        least.is_some_and(|l| l >= at_least)
+        // Every direction solved: the least exactly as `margins_for` folds it.
+        let least = by
+            .iter()
+            .skip(1)
+            .fold(by[0], |a, &v| if a <= v + 1e-9 { a } else { v });
+        least >= at_least
+    }
+
+    /// The margin direction nearest to the way block `i`'s centre of mass lies off
+    /// the centre of its supports (contact polygons weighted by area); `None` when
+    /// it is centred.
+    fn lean_direction(&self, i: usize) -> Option<u32> {
+        let (mut a, mut x, mut y) = (0.0, 0.0, 0.0);
+        for c in self.contacts.iter().filter(|c| c.upper == i) {
+            let (cx, cy) = centroid(&c.polygon);
+            a += c.area_mm2;
+            x += c.area_mm2 * cx;
+            y += c.area_mm2 * cy;
+        }
+        let com = self.bodies[i].com;
+        let (dx, dy) = (com[0] - x / a, com[1] - y / a);
+        if !(a > 0.0 && dx.hypot(dy) > 1e-6) {
+            return None;
+        }
+        let n = self.opts.directions;
+        let step = std::f64::consts::TAU / n as f64;
+        Some((dy.atan2(dx) / step).round().rem_euclid(n as f64) as u32 % n)
     }
 
     /// Margins of a group that is not in equilibrium: zero for its unbalanced
