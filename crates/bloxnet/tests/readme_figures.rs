@@ -36,6 +36,15 @@ fn offline_v2_constructability_and_oracle_figures_match_their_measurement() {
         );
     }
     assert!(readme.contains(&format!("{} designed", c["designs"])));
+    // The whole evaluation's wall time (issue 18: at most 15 minutes).
+    let minutes = c["wall_seconds"].as_f64().expect("wall_seconds") / 60.0;
+    assert!(minutes <= 15.0, "the evaluation took {minutes:.1} min");
+    let took = format!("{minutes:.1} min");
+    assert!(readme.contains(&took), "README lacks {took}");
+    assert!(
+        evaluation.contains(&took),
+        "docs/evaluation.md lacks {took}"
+    );
     // The PyBullet range quoted in the README: the least and the most of the
     // jittered settings.
     let o = m["oracle"].as_object().unwrap();
