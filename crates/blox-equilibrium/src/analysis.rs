@@ -1392,15 +1392,13 @@ pub fn optimiser_free_verdict(
     all_stable.then_some(true)
 }
 
-/// The margin of block `index` where it stands in `blocks` (all of them present,
-/// dropped): e.g. a sampled position of Phase II, with `blocks` = its prefix.
-/// Only the blocks connected to it are part of the program.
-pub fn block_margin(
-    blocks: &[Block],
+/// The contact model of `blocks` and the group (connected blocks) of block `index`.
+fn block_group<'a>(
+    blocks: &'a [Block],
     index: usize,
     physics: &PhysicsParams,
-    opts: &EquilibriumOptions,
-) -> Result<BlockMargin, EquilibriumError> {
+    opts: &'a EquilibriumOptions,
+) -> Result<(Setup<'a>, Vec<usize>), EquilibriumError> {
     if index >= blocks.len() {
         return Err(EquilibriumError {
             problems: vec![format!(
@@ -1414,6 +1412,19 @@ pub fn block_margin(
         .into_iter()
         .find(|g| g.contains(&index))
         .expect("every block is in a group");
+    Ok((s, group))
+}
+
+/// The margin of block `index` where it stands in `blocks` (all of them present,
+/// dropped): e.g. a sampled position of Phase II, with `blocks` = its prefix.
+/// Only the blocks connected to it are part of the program.
+pub fn block_margin(
+    blocks: &[Block],
+    index: usize,
+    physics: &PhysicsParams,
+    opts: &EquilibriumOptions,
+) -> Result<BlockMargin, EquilibriumError> {
+    let (s, group) = block_group(blocks, index, physics, opts)?;
     let (v, _) = s.verdict(&group);
     let ms = match v.residual {
         None => s.unknown_margins(&group, v.status),
@@ -1440,19 +1451,7 @@ pub fn block_margin_reaches(
     opts: &EquilibriumOptions,
     at_least: f64,
 ) -> Result<bool, EquilibriumError> {
-    if index >= blocks.len() {
-        return Err(EquilibriumError {
-            problems: vec![format!(
-                "block index {index} is past the end ({} blocks)",
-                blocks.len()
-            )],
-        });
-    }
-    let s = setup(blocks, physics, opts)?;
-    let group = groups(blocks.len(), &s.contacts)
-        .into_iter()
-        .find(|g| g.contains(&index))
-        .expect("every block is in a group");
+    let (s, group) = block_group(blocks, index, physics, opts)?;
     let (v, _) = s.verdict(&group);
     Ok(match v.residual {
         // Unknown, or not in equilibrium: margin none, or zero.

@@ -484,6 +484,7 @@ impl TwinWorld {
     fn robot_is_clear(&mut self) -> bool {
         let margin = SKIP_CLEARANCE_M as f32;
         let held = self.held();
+        let held_at = self.held_frame();
         let (bodies, colliders) = (&self.world.bodies, &self.world.colliders);
         // A collider's box with its body at `at`.
         let aabb_at = |c: ColliderHandle, at: &rapier3d::math::Pose| {
@@ -514,14 +515,7 @@ impl TwinWorld {
                 return false;
             }
         }
-        if let Some((i, h)) = self.suction {
-            let frame = self
-                .world
-                .impulse_joints
-                .get(h)
-                .expect("joint")
-                .data
-                .local_frame1;
+        if let Some((i, frame)) = held_at {
             let at = *bodies[self.tool].next_position() * frame;
             let b = aabb_at(self.blocks[i].collider, &at).loosened(margin);
             if hits(&b, &still.blocks) || hits(&b, &still.fixtures) {
@@ -545,14 +539,7 @@ impl TwinWorld {
     fn skip_step(&mut self) {
         let dt = self.dt as f32;
         let tool_next = *self.world.bodies[self.tool].next_position();
-        if let Some((i, h)) = self.suction {
-            let frame = self
-                .world
-                .impulse_joints
-                .get(h)
-                .expect("joint")
-                .data
-                .local_frame1;
+        if let Some((i, frame)) = self.held_frame() {
             let to = tool_next * frame;
             let body = &mut self.world.bodies[self.blocks[i].body];
             let from = *body.position();
@@ -841,12 +828,25 @@ impl TwinWorld {
 
     /// How far (m) the held block is from where the suction joint wants it.
     pub fn held_deviation(&self) -> f64 {
-        let Some((i, h)) = self.suction else {
+        let Some((i, frame)) = self.held_frame() else {
             return 0.0;
         };
-        let j = &self.world.impulse_joints.get(h).expect("joint").data;
-        let want = self.tool_pose() * from_rp(&j.local_frame1);
+        let want = self.tool_pose() * from_rp(&frame);
         (self.pose(i).pos - want.pos).length()
+    }
+
+    /// The held block and where the suction joint holds it in the tool's frame.
+    fn held_frame(&self) -> Option<(usize, rapier3d::math::Pose)> {
+        let (i, h) = self.suction?;
+        Some((
+            i,
+            self.world
+                .impulse_joints
+                .get(h)
+                .expect("joint")
+                .data
+                .local_frame1,
+        ))
     }
 
     pub fn held(&self) -> Option<usize> {
