@@ -455,7 +455,9 @@ pub async fn run_batch(
             count("done") + count("failed"),
             "objects",
             started.elapsed().as_secs_f64(),
-            opts.jobs(),
+            // The machine's threads (the offline fit and the renders use them all,
+            // whatever `--jobs` is).
+            rayon::current_num_threads(),
         )),
         rows,
     };
