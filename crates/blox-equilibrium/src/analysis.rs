@@ -911,7 +911,6 @@ impl Setup<'_> {
     }
 }
 
-/// Orders statuses from good to bad and returns the worse.
 /// lambda of a margin program along `d` for body `b` (local index), clamped to
 /// `cap`, and the solver's status: "infeasible" is an answer here (not even zero
 /// load is carried: lambda 0); `None` when the solver failed.
@@ -938,6 +937,7 @@ fn load_factor(
     (v, s.status)
 }
 
+/// Orders statuses from good to bad and returns the worse.
 fn worst_of(a: SolveStatus, b: SolveStatus) -> SolveStatus {
     let rank = |s: SolveStatus| match s {
         SolveStatus::Solved => 0,

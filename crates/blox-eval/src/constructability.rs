@@ -387,9 +387,9 @@ pub fn run_constructability(
         ));
     }
     let started = Instant::now();
-    let mut chosen: Vec<usize> = (0..list.len())
+    let mut chosen: Vec<(usize, DoneMarker)> = (0..list.len())
         .filter(|&i| opts.only.as_ref().is_none_or(|o| o.contains(&i)))
-        .filter(|&i| read_done(dir, &list.objects()[i].slug()).is_some())
+        .filter_map(|i| Some((i, read_done(dir, &list.objects()[i].slug())?)))
         .collect();
     if let Some(k) = opts.limit {
         chosen.truncate(k);
@@ -414,13 +414,11 @@ pub fn run_constructability(
     // Largest designs first, each taken by the next free thread (the trials of a
     // design spread over the threads too): the longest come early, so no core sits
     // idle at the end waiting for one last big design.
+    let total = chosen.len();
     let mut order: Vec<(usize, usize, DoneMarker)> = chosen
-        .iter()
+        .into_iter()
         .enumerate()
-        .map(|(k, &i)| {
-            let marker = read_done(dir, &list.objects()[i].slug()).expect("chosen as finished");
-            (k, i, marker)
-        })
+        .map(|(k, (i, marker))| (k, i, marker))
         .collect();
     order.sort_by_key(|(k, _, m)| (std::cmp::Reverse(m.blocks), *k));
     let mut rows: Vec<(usize, DesignRow)> = order
@@ -445,7 +443,7 @@ pub fn run_constructability(
                 }
             };
             let n = done.fetch_add(1, Ordering::SeqCst) + 1;
-            progress(&row, n, chosen.len());
+            progress(&row, n, total);
             Ok((k, row))
         })
         .collect::<Result<_, _>>()?;

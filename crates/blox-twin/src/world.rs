@@ -213,6 +213,8 @@ pub struct TwinWorld {
     /// The robot's parts: those on the tool first (cup, gripper body, camera
     /// housing), then the arm's links.
     pub robot: Vec<RobotPart>,
+    /// The robot's bodies: the tool, then the arm's links.
+    robot_bodies: Vec<RigidBodyHandle>,
     /// Every touch of a robot part on a block, and where the current activity's
     /// records begin.
     pub touches: Vec<Touch>,
@@ -299,6 +301,9 @@ impl TwinWorld {
         );
         let tool = world.insert_body(RigidBodyBuilder::kinematic_position_based().can_sleep(false));
         let robot = add_robot(&mut world, tool, w);
+        let robot_bodies = std::iter::once(tool)
+            .chain(robot.iter().filter_map(|p| p.link))
+            .collect();
         let mut t = TwinWorld {
             dt: physics.dt,
             world,
@@ -314,6 +319,7 @@ impl TwinWorld {
             plate_rest,
             tool,
             robot,
+            robot_bodies,
             touches: Vec::new(),
             activity: 0,
             activity_start: 0,
@@ -415,11 +421,14 @@ impl TwinWorld {
     pub fn max_speed(&self) -> f64 {
         self.blocks
             .iter()
-            .map(|b| {
-                let body = &self.world.bodies[b.body];
-                (body.linvel().length() as f64).max(body.angvel().length() as f64 * 0.05)
-            })
+            .map(|b| self.block_speed(b))
             .fold(0.0, f64::max)
+    }
+
+    /// How fast a block moves (m/s): its linear speed, or 0.05 m times its spin.
+    fn block_speed(&self, b: &TwinBlock) -> f64 {
+        let body = &self.world.bodies[b.body];
+        (body.linvel().length() as f64).max(body.angvel().length() as f64 * 0.05)
     }
 
     /// Something moved other than by a simulated step: no skipping until the world
@@ -443,11 +452,7 @@ impl TwinWorld {
         self.restore_robot_contacts();
         self.record_touches();
         let held = self.held();
-        let at_rest = |b: &TwinBlock| {
-            let body = &self.world.bodies[b.body];
-            (body.linvel().length() as f64).max(body.angvel().length() as f64 * 0.05)
-                < REST_SPEED_M_S
-        };
+        let at_rest = |b: &TwinBlock| self.block_speed(b) < REST_SPEED_M_S;
         let others = (self.blocks.iter().enumerate()).all(|(i, b)| Some(i) == held || at_rest(b));
         let all = others && held.is_none_or(|h| at_rest(&self.blocks[h]));
         self.quiet = if others { self.quiet + 1 } else { 0 };
@@ -527,8 +532,7 @@ impl TwinWorld {
 
     /// Whether no part of the robot moves in this step.
     fn robot_is_still(&self) -> bool {
-        let links = self.robot.iter().filter_map(|p| p.link);
-        std::iter::once(self.tool).chain(links).all(|h| {
+        self.robot_bodies.iter().all(|&h| {
             let b = &self.world.bodies[h];
             b.position() == b.next_position()
         })
@@ -550,15 +554,8 @@ impl TwinWorld {
                 false,
             );
         }
-        for k in 0..=self.robot.len() {
-            let body = match k {
-                0 => self.tool,
-                _ => match self.robot[k - 1].link {
-                    Some(b) => b,
-                    None => continue,
-                },
-            };
-            let b = &mut self.world.bodies[body];
+        for &h in &self.robot_bodies {
+            let b = &mut self.world.bodies[h];
             let next = *b.next_position();
             b.set_position(next, false);
         }
@@ -755,9 +752,9 @@ impl TwinWorld {
         let mut quiet = 0;
         for _ in 0..max_steps {
             self.step();
-            if self.max_speed() < 2e-3 {
+            if self.max_speed() < REST_SPEED_M_S {
                 quiet += 1;
-                if quiet >= 24 {
+                if quiet >= QUIET_STEPS {
                     return;
                 }
             } else {
