@@ -26,7 +26,7 @@ use crate::analysis::{
 use blox_core::Block;
 use blox_sim::{
     Decider, PhysicsParams, PrefixReport, StabilityReport, check_prefixes, report_of,
-    simulate_blocks, simulate_until_fallen, stability::judge, unsimulated,
+    simulate_blocks, simulate_until_settled, stability::judge, unsimulated,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -157,13 +157,14 @@ pub fn check_stability_with(
         return dynamic();
     };
     let simulate = |n: usize| judge(n, simulate_blocks(&blocks[..n], physics), physics);
-    // Band prefixes stop once a block has clearly fallen (the verdict of the full
-    // run, as `blox_sim::stands`), unless the caller wants the motions of the end.
+    // Band prefixes stop once a block has clearly fallen or everything is at rest
+    // (with a converged solver after the impact: the verdict of the full run, as
+    // `blox_sim::stands`), unless the caller wants the motions of the end.
     let simulate_band = |n: usize| {
         if opts.simulate_first_unstable {
             simulate(n)
         } else {
-            judge(n, simulate_until_fallen(&blocks[..n], physics), physics)
+            judge(n, simulate_until_settled(&blocks[..n], physics).0, physics)
         }
     };
     let mut prefixes: Vec<PrefixReport> = (1..=blocks.len())

@@ -12,7 +12,8 @@ use crate::params::ProbeMode;
 use blox_core::Block;
 use blox_equilibrium::Band;
 use blox_sim::query::{aabb_gap_mm, surface_distance};
-use blox_sim::{BlockPose, BlockWorld, PhysicsParams, stands};
+use blox_sim::stability::judge;
+use blox_sim::{BlockWorld, PhysicsParams, simulate_until_settled, stands};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -174,21 +175,9 @@ impl Prober {
     }
 }
 
-/// A block that has moved this many times a threshold has fallen (as in blox-sim).
-const FALLEN_FACTOR: f64 = 3.0;
-/// How often (steps) the early exits look at the world.
-pub const CHECK_EVERY: u32 = 10;
-/// No verdict of "at rest" before this many steps.
-pub const REST_MIN_STEPS: u32 = 60;
-/// At rest when no block moved more than this (mm, rad) in each of the last
-/// [`REST_WINDOWS`] check intervals of [`CHECK_EVERY`] steps. Resting stacks jitter by
-/// 2e-5 to 3e-4 mm per 10 steps in rapier's f32; a block that slides or tips fast
-/// enough to pass 10 mm within the 500 steps moves far more.
-pub const REST_STILL_MM: f64 = 2e-3;
-pub const REST_STILL_RAD: f64 = 2e-5;
-pub const REST_WINDOWS: u32 = 4;
-/// `Settle` verdicts also need every block within this fraction of the thresholds.
-const SETTLE_MARGIN: f64 = 0.2;
+pub use blox_sim::stability::{
+    CHECK_EVERY, REST_MIN_STEPS, REST_STILL_MM, REST_STILL_RAD, REST_WINDOWS, moving,
+};
 
 /// The stability verdict of one configuration (every block of it checked), and the
 /// steps it took.
@@ -213,13 +202,6 @@ pub fn verdict(blocks: &[Block], physics: &PhysicsParams, mode: ProbeMode) -> (b
     }
 }
 
-/// Whether any block moved more than the rest limits between two snapshots.
-pub fn moving(a: &[BlockPose], b: &[BlockPose]) -> bool {
-    a.iter()
-        .zip(b)
-        .any(|(p, q)| p.distance_mm(q) > REST_STILL_MM || p.angle_to(q) > REST_STILL_RAD)
-}
-
 /// Runs `world` for at most `max_steps`, stopping once it is at rest (see
 /// [`REST_STILL_MM`]); returns the steps run.
 pub fn run_until_rest(world: &mut BlockWorld, max_steps: u32) -> u32 {
@@ -240,42 +222,12 @@ pub fn run_until_rest(world: &mut BlockWorld, max_steps: u32) -> u32 {
 }
 
 /// [`blox_sim::stands`] plus an exit once the configuration is at rest well inside
-/// the thresholds.
+/// the thresholds, with a converged solver after the first steps
+/// ([`blox_sim::simulate_until_settled`]); and the steps it took.
 pub fn settle_verdict(blocks: &[Block], physics: &PhysicsParams) -> (bool, u32) {
-    let mut world = BlockWorld::new(physics);
-    for b in blocks {
-        world.add_block(b);
+    let (motions, steps) = simulate_until_settled(blocks, physics);
+    if motions.is_empty() {
+        return (true, steps);
     }
-    let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
-    let (dmax, rmax) = (physics.max_displacement_mm, physics.max_rotation_rad);
-    let mut prev = world.poses();
-    let (mut still, mut done) = (0, 0);
-    while done < physics.steps {
-        let n = CHECK_EVERY.min(physics.steps - done);
-        world.run(n);
-        done += n;
-        let now = world.poses();
-        let worst = start
-            .iter()
-            .zip(&now)
-            .map(|(s, p)| (s.distance_mm(p) / dmax).max(s.angle_to(p) / rmax))
-            .fold(0.0, f64::max);
-        if done >= physics.steps {
-            return (worst <= 1.0, done);
-        }
-        if worst > FALLEN_FACTOR {
-            return (false, done);
-        }
-        still = if moving(&now, &prev) || worst > SETTLE_MARGIN {
-            0
-        } else {
-            still + 1
-        };
-        if still >= REST_WINDOWS && done >= REST_MIN_STEPS {
-            return (true, done);
-        }
-        prev = now;
-    }
-    // Zero steps: nothing moved.
-    (true, 0)
+    (judge(blocks.len(), motions, physics).stable, steps)
 }

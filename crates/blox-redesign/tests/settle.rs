@@ -1,9 +1,12 @@
-//! The `Settle` probe verdict (early exit once at rest) equals the paper's verdict
+//! The `Settle` verdict (`blox_sim::simulate_until_settled`: early exits once fallen
+//! or at rest, a converged solver after the impact) equals the paper's verdict
 //! (`blox_sim::stands`, itself equal to the full check) on every prefix of every
-//! fixture design, stable and unstable.
+//! fixture design, stable and unstable, as designed and in two jittered copies
+//! (1 mm, 2 degrees; seeds 1 and 2), and it costs fewer steps.
 
 mod common;
 
+use blox_equilibrium::jittered;
 use blox_redesign::probe::settle_verdict;
 use blox_sim::{PhysicsParams, stands};
 use common::*;
@@ -21,26 +24,44 @@ fn settle_verdict_equals_stands_on_all_fixture_prefixes() {
     files.sort();
     assert!(files.len() >= 90);
     let physics = PhysicsParams::default();
-    let (checked, mismatches): (usize, Vec<String>) = files
-        .par_iter()
-        .map(|f| {
+    let configs: Vec<(String, Vec<blox_core::Block>)> = files
+        .iter()
+        .flat_map(|f| {
             let d = load(f);
-            let mut bad = Vec::new();
-            for n in 1..=d.blocks.len() {
-                let (fast, _) = settle_verdict(&d.blocks[..n], &physics);
-                if fast != stands(&d.blocks[..n], &physics) {
-                    bad.push(format!("{f} prefix {n}"));
+            [0u64, 1, 2].map(|seed| {
+                let blocks = if seed == 0 {
+                    d.blocks.clone()
+                } else {
+                    jittered(&d.blocks, 1.0, 2.0, seed)
+                };
+                (format!("{f} (jitter seed {seed})"), blocks)
+            })
+        })
+        .collect();
+    let (checked, steps, mismatches): (usize, u64, Vec<String>) = configs
+        .par_iter()
+        .map(|(name, blocks)| {
+            let (mut bad, mut steps) = (Vec::new(), 0);
+            for n in 1..=blocks.len() {
+                let (fast, s) = settle_verdict(&blocks[..n], &physics);
+                steps += s as u64;
+                if fast != stands(&blocks[..n], &physics) {
+                    bad.push(format!("{name} prefix {n}"));
                 }
             }
-            (d.blocks.len(), bad)
+            (blocks.len(), steps, bad)
         })
         .reduce(
-            || (0, Vec::new()),
-            |(a, mut x), (b, y)| {
+            || (0, 0, Vec::new()),
+            |(a, s, mut x), (b, t, y)| {
                 x.extend(y);
-                (a + b, x)
+                (a + b, s + t, x)
             },
         );
-    assert!(checked > 300);
+    assert!(checked > 1000, "{checked} prefixes");
     assert!(mismatches.is_empty(), "settle differs: {mismatches:?}");
+    // The paper's check runs 500 steps a prefix; the early exits save most of them.
+    let mean = steps as f64 / checked as f64;
+    println!("{checked} prefixes, {mean:.0} steps each on average");
+    assert!(mean < 200.0, "{mean:.0} steps a prefix");
 }

@@ -29,6 +29,6 @@ pub use drop::{Landing, LoadedDesign, drop_blocks, drop_design, land, load_desig
 pub use query::{in_collision, overlap_vertically, surface_distance};
 pub use stability::{
     BlockMotion, Decider, PrefixReport, StabilityReport, check_prefixes, report_of,
-    simulate_blocks, simulate_until_fallen, stands, unsimulated,
+    simulate_blocks, simulate_until_fallen, simulate_until_settled, stands, unsimulated,
 };
 pub use world::{BlockPose, BlockWorld, Material, PhysicsParams, SPAWN_LIFT};

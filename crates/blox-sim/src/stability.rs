@@ -194,10 +194,49 @@ pub fn check_prefixes(blocks: &[Block], params: &PhysicsParams) -> StabilityRepo
 
 /// A block that has moved this many times the threshold is taken as fallen: it does
 /// not come back within the rest of the run (checked over the fixtures in the tests).
-const FALLEN_FACTOR: f64 = 3.0;
+pub const FALLEN_FACTOR: f64 = 3.0;
 
-/// How often (steps) [`stands`] looks for fallen blocks.
-const FALLEN_CHECK_EVERY: u32 = 10;
+/// How often (steps) the early exits look at the world.
+pub const CHECK_EVERY: u32 = 10;
+
+/// No verdict of "at rest" before this many steps.
+pub const REST_MIN_STEPS: u32 = 60;
+/// At rest when no block moved more than this (mm, rad) in each of the last
+/// [`REST_WINDOWS`] check intervals of [`CHECK_EVERY`] steps. Resting stacks jitter by
+/// 2e-5 to 3e-4 mm and 1e-6 to 2e-5 rad per 10 steps in rapier's f32 (a cylinder on
+/// the frictionless-spin ground can keep a slow spin); a block that slides or tips
+/// fast enough to pass 10 mm within the 500 steps moves far more. Even a steady drift
+/// at these limits for all 50 intervals of a run stays within 0.1 mm and 0.005 rad.
+pub const REST_STILL_MM: f64 = 2e-3;
+pub const REST_STILL_RAD: f64 = 1e-4;
+pub const REST_WINDOWS: u32 = 4;
+/// A verdict of "at rest" also needs every block within this fraction of the thresholds.
+pub const SETTLE_MARGIN: f64 = 0.2;
+
+/// [`simulate_until_settled`] runs the paper's setting for this many steps (the
+/// impact of blocks spawned together, where every fall of the labelled fixtures
+/// that the paper's simulator sees has begun), then gives the solver
+/// [`SETTLE_SOLVER_ITERATIONS`] per step.
+///
+/// Why: with rapier's 4 iterations a structure on a near edge can rock in a limit
+/// cycle of the under-converged solver (0.1-1 mm per 10 steps for all 500 steps, on
+/// towers that PyBullet's 50 iterations bring to rest), so it never reads as at rest
+/// and costs the full run. With 8 iterations the same prefixes come to rest within
+/// about 100 steps at the displacement they had (random_1_017 prefix 6: 0.37 mm).
+/// From the start, 8 iterations would hold up one clear fall (random_1_025 prefix 8,
+/// unstable in all five PyBullet settings); switching after this many steps gives
+/// the verdict of the paper's setting on all 1776 prefixes of the labelled fixtures
+/// and two jittered copies of each (docs/equilibrium.md, "The band's simulation").
+pub const SETTLE_AFTER_STEPS: u32 = 100;
+/// Solver iterations of [`simulate_until_settled`] after [`SETTLE_AFTER_STEPS`].
+pub const SETTLE_SOLVER_ITERATIONS: usize = 8;
+
+/// Whether any block moved more than the rest limits between two snapshots.
+pub fn moving(a: &[BlockPose], b: &[BlockPose]) -> bool {
+    a.iter()
+        .zip(b)
+        .any(|(p, q)| p.distance_mm(q) > REST_STILL_MM || p.angle_to(q) > REST_STILL_RAD)
+}
 
 /// The verdict of [`check_prefixes`] for one set of blocks, without the report: stops
 /// as soon as a block has clearly fallen, which makes unstable cases (most probes of
@@ -224,7 +263,7 @@ pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<Bl
     };
     let mut done = 0;
     while done < params.steps {
-        let n = FALLEN_CHECK_EVERY.min(params.steps - done);
+        let n = CHECK_EVERY.min(params.steps - done);
         world.run(n);
         done += n;
         if fallen(&world) {
@@ -236,4 +275,57 @@ pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<Bl
         .enumerate()
         .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
         .collect()
+}
+
+/// The verdict of [`stands`] for less: the simulation of the hybrid verdict's band
+/// and of Phase II's probes. It stops once a block has clearly fallen (as
+/// [`simulate_until_fallen`]) or once every block is at rest well inside the
+/// thresholds (still for [`REST_WINDOWS`] checks, within [`SETTLE_MARGIN`] of them),
+/// and after [`SETTLE_AFTER_STEPS`] it solves each step with
+/// [`SETTLE_SOLVER_ITERATIONS`] so that a structure rocking only in the solver's limit
+/// cycle comes to rest. Returns the motions at the stop and the steps run.
+pub fn simulate_until_settled(
+    blocks: &[Block],
+    params: &PhysicsParams,
+) -> (Vec<BlockMotion>, u32) {
+    let mut world = BlockWorld::new(params);
+    for b in blocks {
+        world.add_block(b);
+    }
+    let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
+    let (dmax, rmax) = (params.max_displacement_mm, params.max_rotation_rad);
+    let mut prev = world.poses();
+    let (mut still, mut done) = (0, 0);
+    while done < params.steps {
+        if done >= SETTLE_AFTER_STEPS {
+            world.set_solver_iterations(SETTLE_SOLVER_ITERATIONS.max(params.solver_iterations));
+        }
+        let n = CHECK_EVERY.min(params.steps - done);
+        world.run(n);
+        done += n;
+        let now = world.poses();
+        let worst = start
+            .iter()
+            .zip(&now)
+            .map(|(s, p)| (s.distance_mm(p) / dmax).max(s.angle_to(p) / rmax))
+            .fold(0.0, f64::max);
+        if worst > FALLEN_FACTOR {
+            break;
+        }
+        still = if moving(&now, &prev) || worst > SETTLE_MARGIN {
+            0
+        } else {
+            still + 1
+        };
+        if still >= REST_WINDOWS && done >= REST_MIN_STEPS {
+            break;
+        }
+        prev = now;
+    }
+    let motions = blocks
+        .iter()
+        .enumerate()
+        .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
+        .collect();
+    (motions, done)
 }

@@ -134,9 +134,14 @@ impl BlockPose {
         x.y.atan2(x.x).to_degrees()
     }
     /// Geodesic angle (rad) between two orientations: 0..pi, a flip reads as pi.
+    ///
+    /// From the relative rotation's half-angle by atan2, which stays exact for small
+    /// turns: `2 acos(|q1 . q2|)` of two f32 rotations read as f64 has a noise floor
+    /// of about 6e-4 rad (the rounding of a dot product near 1), above the rest
+    /// tests' 2e-5 rad, so a still block could read as turning.
     pub fn angle_to(&self, other: &BlockPose) -> f64 {
-        let d = self.rotation.dot(other.rotation).abs().min(1.0);
-        2.0 * d.acos()
+        let r = self.rotation.conjugate() * other.rotation;
+        2.0 * r.xyz().length().atan2(r.w.abs())
     }
     pub fn distance_mm(&self, other: &BlockPose) -> f64 {
         let [a, b, c] = self.position_mm;
@@ -283,6 +288,12 @@ impl BlockWorld {
     pub fn step(&mut self) {
         self.world.step();
         self.apply_spinning_friction();
+    }
+
+    /// Changes the solver iterations of the steps to come (see
+    /// [`PhysicsParams::solver_iterations`]).
+    pub fn set_solver_iterations(&mut self, iterations: usize) {
+        self.world.integration_parameters.num_solver_iterations = iterations;
     }
 
     pub fn run(&mut self, steps: u32) {
