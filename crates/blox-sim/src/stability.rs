@@ -284,10 +284,7 @@ pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<Bl
 /// and after [`SETTLE_AFTER_STEPS`] it solves each step with
 /// [`SETTLE_SOLVER_ITERATIONS`] so that a structure rocking only in the solver's limit
 /// cycle comes to rest. Returns the motions at the stop and the steps run.
-pub fn simulate_until_settled(
-    blocks: &[Block],
-    params: &PhysicsParams,
-) -> (Vec<BlockMotion>, u32) {
+pub fn simulate_until_settled(blocks: &[Block], params: &PhysicsParams) -> (Vec<BlockMotion>, u32) {
     let mut world = BlockWorld::new(params);
     for b in blocks {
         world.add_block(b);
