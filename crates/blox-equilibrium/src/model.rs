@@ -499,7 +499,7 @@ impl Model {
         let cones = [ZeroConeT(ne), NonnegativeConeT(row - ne)];
         let q = vec![0.0; n];
         let p = diagonal(n, n, 1e-6);
-        let mut solver = setup(&p, &q, row, n, a, &b, &cones, max_iter, true, false).ok()?;
+        let mut solver = setup(&p, &q, row, n, a, &b, &cones, max_iter, true, false, EXACT).ok()?;
         let sol = run(&mut solver);
         if !sol.status.ok() {
             return None;
@@ -547,7 +547,7 @@ impl Model {
             *v = 1.0;
         }
         let p = diagonal(n, nf, 1e-6);
-        match setup(&p, &q, row, n, a, &b, &cones, max_iter, true, true) {
+        match setup(&p, &q, row, n, a, &b, &cones, max_iter, true, true, EXACT) {
             Ok(mut solver) => run(&mut solver),
             Err(failed) => failed,
         }
@@ -598,7 +598,7 @@ impl MarginSolver {
         let mut q = vec![0.0; n];
         q[nf] = -1.0;
         let p = diagonal(n, 0, 0.0);
-        let solver = setup(&p, &q, row, n, a, &b, &cones, max_iter, false, true)?;
+        let solver = setup(&p, &q, row, n, a, &b, &cones, max_iter, false, true, MARGIN_TOLERANCE)?;
         let lambda_nz = solver.data.A.colptr[nf];
         Ok(MarginSolver {
             solver,
@@ -684,11 +684,20 @@ fn diagonal(n: usize, k: usize, value: f64) -> CscMatrix<f64> {
     CscMatrix::new(n, n, colptr, rowval, nzval)
 }
 
+/// Clarabel's own gap and feasibility tolerance: for the verdict programs.
+const EXACT: f64 = 1e-8;
+/// The margin programs' tolerance: a load factor to 1e-6 is far finer than any use
+/// of it (thresholds of 0.2, reports to 2-3 digits), and 1-2 fewer interior-point
+/// iterations make Phase II about 8% faster; the redesigns of the fixtures and their
+/// margins (to 4 digits) are the same as with 1e-8.
+const MARGIN_TOLERANCE: f64 = 1e-6;
+
 /// A Clarabel solver for min 1/2 x'Px + q'x s.t. Ax + s = b, s in cones; or the
 /// failed outcome when the data cannot be used. `drop_zeros`: leave out zero
 /// entries (not for programs whose values are updated later). `refine`: Clarabel's
 /// iterative refinement of each linear solve; off only for programs whose answer is
-/// checked against the equations afterwards (a quarter faster).
+/// checked against the equations afterwards (a quarter faster). `tolerance`: the
+/// duality gap (absolute and relative) and feasibility tolerance.
 #[allow(clippy::too_many_arguments)]
 fn setup(
     p: &CscMatrix<f64>,
@@ -701,6 +710,7 @@ fn setup(
     max_iter: u32,
     drop_zeros: bool,
     refine: bool,
+    tolerance: f64,
 ) -> Result<DefaultSolver<f64>, Solved> {
     let failed = || Solved {
         status: SolveStatus::SetupError,
@@ -725,6 +735,9 @@ fn setup(
     let settings = DefaultSettings {
         verbose: false,
         max_iter,
+        tol_gap_abs: tolerance,
+        tol_gap_rel: tolerance,
+        tol_feas: tolerance,
         // Updating data needs the problem as given (no presolve reductions).
         presolve_enable: false,
         iterative_refinement_enable: refine,

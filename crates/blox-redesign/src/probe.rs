@@ -17,6 +17,7 @@ use blox_sim::{BlockWorld, PhysicsParams, simulate_until_settled, stands};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Blocks closer than this (mm) are taken as in contact when building a component.
 pub const CONTACT_MM: f64 = 0.5;
@@ -105,6 +106,54 @@ pub struct Prober {
     pub mode: ProbeMode,
     memo: HashMap<Key, bool>,
     pub stats: ProbeStats,
+    /// The static margins of the run (shared with the visit's closures).
+    pub margins: Arc<MarginMemo>,
+}
+
+/// Static margins already computed in one redesign run, by exact configuration (as
+/// the probe memo): a block's own margin in its prefix (`block_margin`), and whether
+/// a block reaches a margin (`block_margin_reaches`). A block is visited again when
+/// something above it changed, and its own prefix, its samples and their margins are
+/// then the same; a move's target is also measured twice (chosen, then tried).
+#[derive(Default)]
+pub struct MarginMemo {
+    own: Mutex<HashMap<Key, Option<f64>>>,
+    reaches: Mutex<HashMap<(Key, u64), bool>>,
+}
+
+impl MarginMemo {
+    fn key(prefix: &[Block]) -> Key {
+        let indices: Vec<usize> = (0..prefix.len()).collect();
+        key_of(prefix, &indices)
+    }
+
+    /// The own margin of the last block of `prefix`, from `compute` the first time.
+    pub fn own(&self, prefix: &[Block], compute: impl FnOnce() -> Option<f64>) -> Option<f64> {
+        let key = Self::key(prefix);
+        if let Some(&m) = lock(&self.own).get(&key) {
+            return m;
+        }
+        let m = compute();
+        lock(&self.own).insert(key, m);
+        m
+    }
+
+    /// Whether the last block of `prefix` reaches margin `min`, from `compute` the
+    /// first time.
+    pub fn reaches(&self, prefix: &[Block], min: f64, compute: impl FnOnce() -> bool) -> bool {
+        let key = (Self::key(prefix), min.to_bits());
+        if let Some(&r) = lock(&self.reaches).get(&key) {
+            return r;
+        }
+        let r = compute();
+        lock(&self.reaches).insert(key, r);
+        r
+    }
+}
+
+/// A memo's map; a panic elsewhere cannot leave it half-written (inserts are whole).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// One probe: the configuration to simulate and the design indices of its blocks.
@@ -120,6 +169,7 @@ impl Prober {
             mode,
             memo: HashMap::new(),
             stats: ProbeStats::default(),
+            margins: Arc::default(),
         }
     }
 

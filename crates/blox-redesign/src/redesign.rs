@@ -25,7 +25,7 @@
 
 use crate::params::ProbeMode;
 use crate::params::{ParamError, RedesignParams, validate_blocks};
-use crate::probe::{Contacts, Probe, ProbeStats, Prober, component, verdict};
+use crate::probe::{Contacts, MarginMemo, Probe, ProbeStats, Prober, component, verdict};
 use blox_core::{Block, Design};
 use blox_equilibrium::check_stability;
 use blox_equilibrium::{Robustness, check_robust};
@@ -816,7 +816,8 @@ fn visit_block(
         ..Default::default()
     };
     let m = params.samples_per_circle as usize;
-    let margin = own_margin(blocks, i, params, &prober.physics);
+    let margins = prober.margins.clone();
+    let margin = own_margin(blocks, i, params, &prober.physics, &margins);
     // Samples with their ray (angle index) and ring (radius index).
     let (mut clear, mut close): (Vec<Sample>, Vec<Sample>) = (Vec::new(), Vec::new());
     for (idx, &(dx, dy)) in offsets.iter().enumerate() {
@@ -916,7 +917,7 @@ fn visit_block(
         moved[i].position.x = t[0];
         moved[i].position.y = t[1];
         moved[i].position.z = Some(land(fixed, &moved[i]).z);
-        own_margin(&moved, i, params, &physics).unwrap_or(0.0)
+        own_margin(&moved, i, params, &physics, &margins).unwrap_or(0.0)
     };
     let choose = |good: &[[f64; 2]], counts: &mut SampleCounts| -> Option<[f64; 2]> {
         let (mut w, reached) = sample_weights(
@@ -926,6 +927,7 @@ fn visit_block(
             params.margin_weighted_mean,
             filter,
             &physics,
+            &margins,
             counts,
         );
         if counts.relaxed || (floor > 0.0 && fired.contains(&Criterion::TooClose)) {
@@ -949,6 +951,7 @@ fn visit_block(
                 params.margin_weighted_mean,
                 floor,
                 &physics,
+                &margins,
                 counts,
             );
             return reached.then(|| weighted_mean(good, &w, params.round_mm));
@@ -1005,6 +1008,7 @@ fn visit_block(
         margin,
         params,
         &prober.physics,
+        &margins,
         baseline,
         move_checks,
     ) {
@@ -1032,6 +1036,7 @@ fn visit_block(
 /// `min_margin` (here: [`RedesignParams::min_margin`] where criterion 4 fired) at 0
 /// unless none reaches it. Falls back to equal weights when every
 /// margin is 0 or unknown. Also whether some sample reached `min_margin`.
+#[allow(clippy::too_many_arguments)]
 fn sample_weights(
     fixed: &[Block],
     b: &Block,
@@ -1039,6 +1044,7 @@ fn sample_weights(
     weighted: bool,
     min_margin: f64,
     physics: &PhysicsParams,
+    memo: &MarginMemo,
     counts: &mut SampleCounts,
 ) -> (Vec<f64>, bool) {
     let equal = vec![1.0; good.len()];
@@ -1061,10 +1067,13 @@ fn sample_weights(
         let margins: Vec<f64> = good
             .par_iter()
             .map(|p| {
-                blox_equilibrium::block_margin(&with_sample(p), fixed.len(), physics, &opts)
-                    .ok()
-                    .and_then(|m| m.margin)
-                    .unwrap_or(0.0)
+                let blocks = with_sample(p);
+                memo.own(&blocks, || {
+                    blox_equilibrium::block_margin(&blocks, fixed.len(), physics, &opts)
+                        .ok()
+                        .and_then(|m| m.margin)
+                })
+                .unwrap_or(0.0)
             })
             .collect();
         let holds = margins.iter().map(|&m| m >= min_margin).collect();
@@ -1074,14 +1083,16 @@ fn sample_weights(
             .par_iter()
             .map(|p| {
                 let blocks = with_sample(p);
-                blox_equilibrium::block_margin_reaches(
-                    &blocks,
-                    fixed.len(),
-                    physics,
-                    &opts,
-                    min_margin,
-                )
-                .unwrap_or(false)
+                memo.reaches(&blocks, min_margin, || {
+                    blox_equilibrium::block_margin_reaches(
+                        &blocks,
+                        fixed.len(),
+                        physics,
+                        &opts,
+                        min_margin,
+                    )
+                    .unwrap_or(false)
+                })
             })
             .collect();
         (Vec::new(), holds)
@@ -1120,14 +1131,17 @@ fn own_margin(
     i: usize,
     params: &RedesignParams,
     physics: &PhysicsParams,
+    memo: &MarginMemo,
 ) -> Option<f64> {
     if params.min_margin <= 0.0 {
         return None;
     }
     let opts = blox_equilibrium::EquilibriumOptions::default();
-    blox_equilibrium::block_margin(&blocks[..=i], i, physics, &opts)
-        .ok()
-        .and_then(|m| m.margin)
+    memo.own(&blocks[..=i], || {
+        blox_equilibrium::block_margin(&blocks[..=i], i, physics, &opts)
+            .ok()
+            .and_then(|m| m.margin)
+    })
 }
 
 /// The design with block `i` at `to` and every later block re-dropped, if it keeps
@@ -1142,6 +1156,7 @@ fn try_move(
     margin: Option<f64>,
     params: &RedesignParams,
     physics: &PhysicsParams,
+    margins: &MarginMemo,
     baseline: &[bool],
     checks: ProbeMode,
 ) -> Result<Vec<Block>, String> {
@@ -1172,7 +1187,7 @@ fn try_move(
         // worse one: a block closer to tipping falls in other simulators and on a
         // table (the apple's lobes of ../shared/fixtures/vlm-designs).
         let floor = params.min_margin.min(margin.unwrap_or(0.0));
-        let now = own_margin(&nb, i, params, physics).unwrap_or(0.0);
+        let now = own_margin(&nb, i, params, physics, margins).unwrap_or(0.0);
         if now < floor - 1e-6 {
             return Err(format!(
                 "its static margin would drop from {:.3} to {now:.3}",
