@@ -38,8 +38,10 @@
 //! (benches/redesign.rs) thanks to: probes that simulate only the sampled block's
 //! connected component of its own prefix; the hybrid verdict ([`ProbeMode::Hybrid`]:
 //! static tests without an optimiser where they decide, else a simulation that also
-//! stops once everything is at rest, [`ProbeMode::Settle`]); inference along rays of samples
-//! ([`RedesignParams::ray_inference`]); a memo of simulated configurations; and
+//! stops once everything is at rest, with a converged solver after the impact,
+//! [`ProbeMode::Settle`]); inference along rays of samples
+//! ([`RedesignParams::ray_inference`]); memos of simulated configurations and of
+//! static margins; and
 //! re-visiting a block only when something that can affect it changed. The default
 //! (margin criterion and the robustness verdict before and after) costs 3-9x that
 //! (docs/redesign.md, "Speed"), mostly the verdict.
