@@ -598,7 +598,19 @@ impl MarginSolver {
         let mut q = vec![0.0; n];
         q[nf] = -1.0;
         let p = diagonal(n, 0, 0.0);
-        let solver = setup(&p, &q, row, n, a, &b, &cones, max_iter, false, true, MARGIN_TOLERANCE)?;
+        let solver = setup(
+            &p,
+            &q,
+            row,
+            n,
+            a,
+            &b,
+            &cones,
+            max_iter,
+            false,
+            true,
+            MARGIN_TOLERANCE,
+        )?;
         let lambda_nz = solver.data.A.colptr[nf];
         Ok(MarginSolver {
             solver,
