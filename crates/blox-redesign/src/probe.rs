@@ -281,3 +281,47 @@ pub fn settle_verdict(blocks: &[Block], physics: &PhysicsParams) -> (bool, u32) 
     }
     (judge(blocks.len(), motions, physics).stable, steps)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use blox_core::Design;
+
+    fn pair(x: f64) -> Vec<Block> {
+        let mut d = Design::from_json_str(
+            &format!(
+                r#"[{{"name": "base", "shape": "cuboid", "dimensions": {{"x": 60, "y": 40, "z": 20}},
+                     "position": {{"x": 0, "y": 0}}, "yaw": 0}},
+                    {{"name": "top", "shape": "cuboid", "dimensions": {{"x": 25, "y": 25, "z": 25}},
+                     "position": {{"x": {x}, "y": 0}}, "yaw": 0}}]"#
+            ),
+            "pair",
+        )
+        .unwrap();
+        blox_sim::drop_design(&mut d);
+        d.blocks
+    }
+
+    #[test]
+    fn the_margin_memo_computes_each_configuration_once() {
+        let memo = MarginMemo::default();
+        let calls = AtomicU64::new(0);
+        let own = |blocks: &[Block], value: f64| {
+            memo.own(blocks, || {
+                calls.fetch_add(1, Ordering::Relaxed);
+                Some(value)
+            })
+        };
+        let (a, b) = (pair(0.0), pair(10.0));
+        assert_eq!(own(&a, 0.5), Some(0.5));
+        // The same configuration: the first answer, not computed again.
+        assert_eq!(own(&a, 0.9), Some(0.5));
+        // The top block moved: a new configuration.
+        assert_eq!(own(&b, 0.3), Some(0.3));
+        assert_eq!(calls.load(Ordering::Relaxed), 2);
+        // Margin tests are kept per threshold.
+        assert!(memo.reaches(&a, 0.2, || true));
+        assert!(memo.reaches(&a, 0.2, || false));
+        assert!(!memo.reaches(&a, 0.4, || false));
+    }
+}
