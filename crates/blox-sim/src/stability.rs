@@ -88,16 +88,10 @@ impl StabilityReport {
 /// Simulates the given blocks (already dropped: `position.z` set) for `params.steps`
 /// and measures how every block moved.
 pub fn simulate_blocks(blocks: &[Block], params: &PhysicsParams) -> Vec<BlockMotion> {
-    let mut world = BlockWorld::new(params);
-    for b in blocks {
-        world.add_block(b);
-    }
+    let mut world = world_of(blocks, params);
     world.run(params.steps);
-    blocks
-        .iter()
-        .enumerate()
-        .map(|(i, b)| motion(i, b, &BlockPose::of(b), &world.pose(i)))
-        .collect()
+    let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
+    motions_from(blocks, &start, &world)
 }
 
 /// How a block moved from `start` to `end`.
@@ -249,32 +243,7 @@ pub fn stands(blocks: &[Block], params: &PhysicsParams) -> bool {
 /// [`FALLEN_FACTOR`] times a threshold): the verdict of a full run, with the motions
 /// of that moment for a prefix that fell.
 pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<BlockMotion> {
-    let mut world = BlockWorld::new(params);
-    for b in blocks {
-        world.add_block(b);
-    }
-    let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
-    let fallen = |world: &BlockWorld| {
-        start.iter().enumerate().any(|(i, s)| {
-            let p = world.pose(i);
-            s.distance_mm(&p) > FALLEN_FACTOR * params.max_displacement_mm
-                || s.angle_to(&p) > FALLEN_FACTOR * params.max_rotation_rad
-        })
-    };
-    let mut done = 0;
-    while done < params.steps {
-        let n = CHECK_EVERY.min(params.steps - done);
-        world.run(n);
-        done += n;
-        if fallen(&world) {
-            break;
-        }
-    }
-    blocks
-        .iter()
-        .enumerate()
-        .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
-        .collect()
+    simulate_with_exits(blocks, params, false).0
 }
 
 /// The verdict of [`stands`] for less: the simulation of the hybrid verdict's band
@@ -285,16 +254,23 @@ pub fn simulate_until_fallen(blocks: &[Block], params: &PhysicsParams) -> Vec<Bl
 /// [`SETTLE_SOLVER_ITERATIONS`] so that a structure rocking only in the solver's limit
 /// cycle comes to rest. Returns the motions at the stop and the steps run.
 pub fn simulate_until_settled(blocks: &[Block], params: &PhysicsParams) -> (Vec<BlockMotion>, u32) {
-    let mut world = BlockWorld::new(params);
-    for b in blocks {
-        world.add_block(b);
-    }
+    simulate_with_exits(blocks, params, true)
+}
+
+/// The run of [`simulate_until_fallen`] and, with `settle`, of
+/// [`simulate_until_settled`]: the motions at the stop and the steps run.
+fn simulate_with_exits(
+    blocks: &[Block],
+    params: &PhysicsParams,
+    settle: bool,
+) -> (Vec<BlockMotion>, u32) {
+    let mut world = world_of(blocks, params);
     let start: Vec<BlockPose> = blocks.iter().map(BlockPose::of).collect();
     let (dmax, rmax) = (params.max_displacement_mm, params.max_rotation_rad);
     let mut prev = world.poses();
     let (mut still, mut done) = (0, 0);
     while done < params.steps {
-        if done >= SETTLE_AFTER_STEPS {
+        if settle && done >= SETTLE_AFTER_STEPS {
             world.set_solver_iterations(SETTLE_SOLVER_ITERATIONS.max(params.solver_iterations));
         }
         let n = CHECK_EVERY.min(params.steps - done);
@@ -309,20 +285,35 @@ pub fn simulate_until_settled(blocks: &[Block], params: &PhysicsParams) -> (Vec<
         if worst > FALLEN_FACTOR {
             break;
         }
-        still = if moving(&now, &prev) || worst > SETTLE_MARGIN {
-            0
-        } else {
-            still + 1
-        };
-        if still >= REST_WINDOWS && done >= REST_MIN_STEPS {
-            break;
+        if settle {
+            still = if moving(&now, &prev) || worst > SETTLE_MARGIN {
+                0
+            } else {
+                still + 1
+            };
+            if still >= REST_WINDOWS && done >= REST_MIN_STEPS {
+                break;
+            }
+            prev = now;
         }
-        prev = now;
     }
-    let motions = blocks
+    (motions_from(blocks, &start, &world), done)
+}
+
+/// A world holding `blocks` at their design poses.
+fn world_of(blocks: &[Block], params: &PhysicsParams) -> BlockWorld {
+    let mut world = BlockWorld::new(params);
+    for b in blocks {
+        world.add_block(b);
+    }
+    world
+}
+
+/// How every block moved from `start` to where it is in `world`.
+fn motions_from(blocks: &[Block], start: &[BlockPose], world: &BlockWorld) -> Vec<BlockMotion> {
+    blocks
         .iter()
         .enumerate()
         .map(|(i, b)| motion(i, b, &start[i], &world.pose(i)))
-        .collect();
-    (motions, done)
+        .collect()
 }
